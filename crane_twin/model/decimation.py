@@ -15,6 +15,17 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
+try:
+    # scipy's own compiled SOS kernel, as sosfilt calls it after its argument
+    # handling: in place on channel-major C-ordered x (channels, n) and zi
+    # (channels, sections, 2). sosfilt's wrapper (axis moves, copies, checks)
+    # costs more than the filtering of a 40-step block; calling the kernel on
+    # the same layout gives the same numbers. Private API (as in
+    # crane_twin.comfort.evaluator): if it moves, the public sosfilt is used.
+    from scipy.signal._sosfilt import _sosfilt as _sos_kernel
+except ImportError:  # pragma: no cover - depends on the scipy version
+    _sos_kernel = None
+
 __all__ = ["Decimator", "antialias_sos"]
 
 ORDER = 8
@@ -48,7 +59,7 @@ class Decimator:
         self.factor = factor
         self.n_channels = int(n_channels)
         self._sos = antialias_sos(factor) if factor > 1 else None
-        self._zi = None
+        self._zi = None  # filter state, channel-major (n_channels, sections, 2)
         self._phase = 0  # samples consumed since the last output sample
 
     def process(self, block):
@@ -56,17 +67,47 @@ class Decimator:
         x = np.asarray(block, dtype=float).reshape(-1, self.n_channels)
         if self._sos is None:
             return x.copy()
-        if x.shape[0] == 0:
+        # The kernel filters channel-major rows in place: a transposed copy.
+        return self.process_channels(np.array(x.T, order="C"))
+
+    def process_channels(self, xt):
+        """:meth:`process` for channel-major samples, filtered in place.
+
+        Saves the transposed copy when the caller can assemble the block
+        channel-major itself (the simulator node's pipeline does).
+
+        Parameters
+        ----------
+        xt : float64 C-ordered array (n_channels, n)
+            Samples, one row per channel; overwritten by the filtered samples
+            (with factor 1 left as it is).
+
+        Returns
+        -------
+        (m, n_channels)
+            The decimated samples, a view of ``xt``.
+        """
+        if xt.dtype != np.float64 or not xt.flags.c_contiguous or xt.ndim != 2 or xt.shape[0] != self.n_channels:
+            raise ValueError(f"expected a C-ordered float64 array ({self.n_channels}, n), got {xt.dtype} {xt.shape}")
+        n = xt.shape[1]
+        if self._sos is None:
+            return xt.T
+        if n == 0:
             return np.empty((0, self.n_channels))
         if self._zi is None:
             # steady state at the first sample: zi0 (sections, 2) scaled per channel
             zi0 = signal.sosfilt_zi(self._sos)
-            self._zi = zi0[:, :, None] * x[0][None, None, :]
-        y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
-        # Output at integration steps that are multiples of factor: input row i is step (consumed + i + 1).
+            self._zi = xt[:, 0][:, None, None] * zi0[None, :, :]
+        if _sos_kernel is not None:
+            _sos_kernel(self._sos, xt, self._zi)
+        else:
+            y, zf = signal.sosfilt(self._sos, xt, axis=-1, zi=np.moveaxis(self._zi, 0, 1))
+            xt[...] = y
+            self._zi = np.ascontiguousarray(np.moveaxis(zf, 1, 0))
+        # Output at integration steps that are multiples of factor: input sample i is step (consumed + i + 1).
         first = self.factor - 1 - self._phase
-        out = y[first :: self.factor] if first < x.shape[0] else np.empty((0, self.n_channels))
-        self._phase = (self._phase + x.shape[0]) % self.factor
+        out = xt[:, first :: self.factor].T if first < n else np.empty((0, self.n_channels))
+        self._phase = (self._phase + n) % self.factor
         return out
 
     __call__ = process
