@@ -12,8 +12,10 @@ Figures:
   simulator node's own integration phase (first to last block, i.e. with
   every message published, recorded and evaluated), each with its real-time
   factor (simulated seconds per wall second);
-- ``--real-time``: lag = wall time since the start minus simulation time
-  after each published 1 ms block, p50 / p99 / max [ms].
+- ``--real-time``, once as by default (the pacing thread at SCHED_FIFO 50)
+  and once with normal scheduling (as on a machine that refuses it):
+  |simulation - wall time| at its two extremes in each 4 ms block (just
+  before a publication, behind; just after it, ahead), p50 / p99 / max [ms].
 """
 import argparse
 import json
@@ -28,10 +30,14 @@ from pathlib import Path
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 
 
-def run_twin(out, case, duration, real_time=False):
+def run_twin(out, case, duration, real_time=False, priority=None):
     args = [sys.executable, "-c", CLI, "run", "--case", case, "--out", str(out), "--duration", str(duration), "--quiet"]
     if real_time:
         args.append("--real-time")
+    if priority is not None:
+        params = Path(out).with_suffix(".params.yaml")
+        params.write_text(f"simulator:\n  ros__parameters:\n    real_time_priority: {priority}\n")
+        args += ["--params", str(params)]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
     t0 = time.perf_counter()
@@ -62,10 +68,16 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         wall, stats = run_twin(Path(tmp) / "fast", args.case, args.duration)
         counts = stats["published"]
-        rt = None
+        rt = []
         if args.real_time_duration > 0:
-            rt_wall, rt_stats = run_twin(Path(tmp) / "rt", args.case, args.real_time_duration, real_time=True)
-            rt = (rt_wall, rt_stats)
+            # The default (the pacing thread at SCHED_FIFO 50, which needs
+            # CAP_SYS_NICE) and normal scheduling, as without that right.
+            for label, priority in (("SCHED_FIFO 50 (default)", None), ("normal scheduling", 0)):
+                out = Path(tmp) / f"rt{len(rt)}"
+                rt_wall, rt_stats = run_twin(out, args.case, args.real_time_duration, real_time=True,
+                                             priority=priority)
+                refused = "refused" in (out / "logs" / "simulator.log").read_text()
+                rt.append((label + (" - refused here, ran normal" if refused else ""), rt_wall, rt_stats))
 
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end; "
           f"case {args.case}, {args.duration:g} s simulated")
@@ -75,13 +87,13 @@ def main():
     print(f"{'crane-twin run (whole command)':44s} {wall:9.2f} {args.duration / wall:17.2f}")
     print(f"{'crane-twin run (simulator integration phase)':44s} {stats['wall_s']:9.2f} {stats['real_time_factor']:17.2f}")
     print(f"published by the simulator: {counts} (+ comfort: weighted 4 x {counts['imu']}, diagnostics)")
-    if rt is not None:
-        rt_wall, rt_stats = rt
+    for label, rt_wall, rt_stats in rt:
         lag = rt_stats["lag"]
-        print(f"--real-time {args.real_time_duration:g} s: whole command {rt_wall:.2f} s wall, integration "
-              f"{rt_stats['wall_s']:.2f} s; lag p50 {lag['p50_ms']:.3f} ms, p99 {lag['p99_ms']:.3f} ms, "
-              f"max {lag['max_ms']:.3f} ms over {lag['blocks']} blocks")
-
+        print(f"--real-time {args.real_time_duration:g} s, {label}: whole command {rt_wall:.2f} s wall, "
+              f"integration {rt_stats['wall_s']:.2f} s; |sim - wall| p50 {lag['p50_ms']:.3f} ms, "
+              f"p99 {lag['p99_ms']:.3f} ms, max {lag['max_ms']:.3f} ms over {lag['blocks']} blocks of "
+              f"{lag['block_ms']:g} ms (behind before a publication p99 {lag['behind']['p99_ms']:.3f} ms; "
+              f"ahead after it max {lag['ahead']['max_ms']:.3f} ms)")
 
 if __name__ == "__main__":
     main()

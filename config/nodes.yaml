@@ -3,8 +3,11 @@
 # --params, then its own command-line choices (case, duration, output paths).
 # Standalone: `ros2 run crane_twin simulator --ros-args --params-file config/nodes.yaml`.
 # The values equal the nodes' built-in defaults (checked by test/test_nodes.py),
-# except use_sim_time: the file makes every node but the simulator (the clock
-# source) follow /clock.
+# except use_sim_time: the file makes the recorder follow /clock (its log times
+# are simulation time, as `ros2 bag record --use-sim-time`). The trajectory and
+# comfort nodes take their times from the data (header stamps), so they leave
+# it off: following /clock would wake each of them 100 times a second for
+# nothing, which costs a real-time run CPU it needs (docs/ros.md).
 simulator:
   ros__parameters:
     case: D1-F2-d20-F
@@ -24,12 +27,12 @@ simulator:
     angular_velocity_variance: 0.0
     linear_acceleration_variance: 0.0
     lag_file: ""
+    real_time_priority: 50       # real time: SCHED_FIFO priority of the pacing thread (needs CAP_SYS_NICE); 0 = normal
 trajectory:
   ros__parameters:
     case: D1-F2-d20-F
     crane_config: ""
     start_time_s: 0.0
-    use_sim_time: true
 comfort:
   ros__parameters:
     standard: iso2631-1
@@ -47,7 +50,6 @@ comfort:
     tau_s: 1.0
     daily_exposure_h: 8.0
     consumers: [recorder]
-    use_sim_time: true
 recorder:
   ros__parameters:
     output: run.mcap

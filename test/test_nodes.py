@@ -136,6 +136,7 @@ def nodes(tmp_path_factory):
     }
     yield made
     made["recorder"].shutdown()
+    made["comfort"].shutdown()
     for node in made.values():
         node.destroy_node()
     rclpy.try_shutdown(context=context)

@@ -170,6 +170,21 @@ def test_a_failing_node_fails_the_run_with_its_message(tmp_path):
     assert "Traceback" not in result.stderr
 
 
+def test_a_run_too_short_for_a_report_ends_at_once_with_the_reason(tmp_path):
+    """Shorter than one running-RMS integration time (1 s): no report can be made, so the
+    comfort node ends (exit 2) at the report instant instead of leaving the run waiting
+    for --timeout; the bag written so far stays readable."""
+    from mcap.reader import make_reader
+    started = time.monotonic()
+    result = crane_twin_run(tmp_path, "--duration", "0.3", timeout=120)
+    assert result.returncode == 2
+    assert "record too short" in result.stderr and "need at least 1000" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert time.monotonic() - started < 60
+    with open(tmp_path / "run.mcap", "rb") as f:
+        assert make_reader(f).get_summary().statistics.message_count > 0
+
+
 def test_bad_arguments_are_refused(tmp_path):
     result = crane_twin_run(tmp_path, "--duration", "-3")
     assert result.returncode == 2 and "--duration" in result.stderr
@@ -182,10 +197,12 @@ def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
     result = crane_twin_run(tmp_path, "--duration", "1.5", "--real-time")
     assert result.returncode == 0, result.stderr[-3000:]
     stats = json.loads((tmp_path / "report.json").read_text())["run"]["simulator"]
-    # Never ahead of the wall clock: the integration phase lasts at least the simulated time.
-    assert stats["wall_s"] >= 1.5
     lag = stats["lag"]
     assert lag["blocks"] == 374 and 0 <= lag["p50_ms"] <= lag["p99_ms"] <= lag["max_ms"]
+    # Paced as a real-time Gazebo: a block is integrated once the wall clock reaches
+    # its start, so simulation time leads by at most one block (4 ms), never more.
+    assert lag["block_ms"] == 4.0 and lag["ahead"]["max_ms"] <= lag["block_ms"]
+    assert stats["wall_s"] >= 1.5 - lag["block_ms"] / 1e3
 
 
 def test_recorder_discovers_foreign_topics_with_their_qos(tmp_path):

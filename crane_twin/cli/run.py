@@ -114,9 +114,15 @@ FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 """
 
 
-def child_env(logs: Path) -> dict:
-    """Environment of the nodes: localhost discovery, Fast DDS asynchronous
-    publication and fast discovery (each unless the user set it)."""
+def child_env(logs: Path, real_time: bool = False) -> dict:
+    """Environment of the nodes: localhost discovery, fast discovery and the
+    Fast DDS publication mode (each unless the user set it).
+
+    Publication mode: asynchronous as fast as possible (publish returns at
+    once; a Fast DDS thread sends batches of a fast stream), synchronous in
+    real time, where messages come a few at a time every few milliseconds and
+    handing each burst to the sending thread costs 3x the CPU of sending it
+    in place (measured: ~120 against ~40 µs per Imu message, docs/ros.md)."""
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if not (env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or env.get("FASTDDS_DEFAULT_PROFILES_FILE")):
@@ -124,7 +130,7 @@ def child_env(logs: Path) -> dict:
         profile.write_text(FASTDDS_PROFILE)
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS")
+    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS" if real_time else "ASYNCHRONOUS")
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
@@ -205,7 +211,7 @@ def run(args) -> int:
     base = nodes_config_path()
     overrides = node_overrides(args, out)
     overrides["recorder"]["parameter_files"] = [str(base)] + [str(p.resolve()) for p in args.params]
-    env = child_env(out / "logs")
+    env = child_env(out / "logs", args.real_time)
     timeout = args.timeout if args.timeout is not None else 120.0 + 10.0 * args.duration
     names = [n for n in NODES if n not in set(args.without)]
     children = {}

@@ -41,7 +41,7 @@ from crane_twin.comfort import ComfortEvaluator, STANDARDS, combine, comfort_sca
 from crane_twin.comfort.presets import LOCATIONS
 from crane_twin.cycle import CYCLE_END_S
 from crane_twin.errors import ConfigError, CraneTwinError, SignalError
-from crane_twin.nodes.runtime import reject_undeclared_parameters
+from crane_twin.nodes.runtime import EXIT_USER_ERROR, reject_undeclared_parameters
 from crane_twin.nodes.convert import (NS, VECTOR_OFFSET, cdr_stamped_vector, comfort_level,
                                       diagnostic_status, time_msg)
 from crane_twin.nodes.flow import Poller, ProgressGate, ProgressPublisher, publishers_matched
@@ -112,6 +112,8 @@ class ComfortNode(Node):
         self.end_ns = int(round(self.duration_s * NS)) if self.duration_s > 0 else None
         self._next_diag_ns = self._period_ns
         self.report = None
+        self.finished = False  # set when no report can be made (run_node then exits)
+        self.exit_code = 0
         self.topics = dict(zip(self.locations, topics))
         self._skipped = None  # blocks the evaluator refused (see _skip)
 
@@ -140,18 +142,22 @@ class ComfortNode(Node):
         reject_undeclared_parameters(self)
         self.processed_ns = 0
         self.progress = ProgressPublisher(self)
+        self._poller.every_pass.append(self.progress.flush)
         # Announce (progress 0, which the simulator waits for) only when the
         # outputs reach the consumers, so that no weighted sample is lost.
-        self._gate = ProgressGate(self, self.consumers)
+        self._gate = ProgressGate(self, self.consumers, polled=True)
         self._announcer = self.create_timer(0.02, self._announce,
                                             clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        self._poller.start()
         self.get_logger().info(f"{self.standard} at {self.fs:g} Hz on {dict(zip(self.locations, topics))}; "
                                f"report at {self.report_ns / NS if self.report_ns else 'shutdown'} s")
 
     def _announce(self):
         outputs = [self._diag_pub, *[pub for pub, _ in self._weighted.values()]]
+        self._gate.poll()
         if self._gate.heard_all and publishers_matched(self, outputs, self.consumers):
-            self.progress.publish(0)
+            with self._poller.lock:
+                self.progress.publish(0)
             self._announcer.cancel()
 
     # ------------------------------------------------------------ input
@@ -297,7 +303,15 @@ class ComfortNode(Node):
         try:
             report = self.evaluator.report()
         except CraneTwinError as error:
-            self.get_logger().error(f"no comfort report: {error}")
+            if interrupted:
+                self.get_logger().error(f"no comfort report: {error}")
+                return
+            # The report instant has passed: no later sample can make this report,
+            # so the node ends (exit 2) instead of leaving its callers waiting.
+            self.get_logger().error(f"no comfort report at t = {self.processed_ns / NS:g} s: {error}")
+            self.exit_code = EXIT_USER_ERROR
+            self.finished = True
+            self._poller.wake()
             return
         report["online"] = {"node": self.get_fully_qualified_name(), "report_time_s": self.processed_ns / NS,
                             "interrupted": interrupted}
@@ -326,7 +340,8 @@ class ComfortNode(Node):
 
     def shutdown(self):
         """At SIGINT before the report instant: report what was received (if long enough)."""
-        if self.report is None:
+        self._poller.stop()
+        if self.report is None and self.exit_code == 0:  # (a failed report was said already)
             n = min(len(s) for s in self._stamps.values())
             if n:
                 self._feed(0, n)  # the last, incomplete block

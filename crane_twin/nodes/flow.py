@@ -16,17 +16,17 @@ timing, so the run stays deterministic.
 Intake: rclpy's executor costs ~50-100 µs per callback, which at 16 000
 messages/s is more than a core. The consumers' stream subscriptions are
 therefore not in the executor's wait set at all (:class:`PolledGroup`); a
-:class:`Poller` takes everything queued on them every few milliseconds
-(:func:`drain`), so the cost no longer grows with the message rate.
+:class:`Poller` thread takes everything queued on them every few
+milliseconds (:func:`drain`), so the cost no longer grows with the message
+rate, and the executor itself wakes only for rare events.
 """
 from __future__ import annotations
 
 import struct
+import threading
 import time
 
 from rclpy.callback_groups import CallbackGroup
-from rclpy.clock import Clock as RosClock
-from rclpy.clock import ClockType
 from rosgraph_msgs.msg import Clock
 
 from crane_twin.nodes.convert import NS, time_ns
@@ -80,8 +80,12 @@ class ProgressPublisher:
     """A consumer's acknowledgement of its progress time [ns].
 
     At most one message per ``min_interval_s`` of wall time: a newer value
-    in between is kept and sent by a steady timer, so a consumer draining
-    hundreds of small batches per second does not publish after each one.
+    in between is kept and sent by the next :meth:`flush`, so a consumer
+    draining hundreds of small batches per second does not publish after
+    each one. The owner calls :meth:`flush` regularly; a :class:`Poller`
+    does it after every pass (``Poller.every_pass``). There is no timer of
+    its own: each executor wake-up costs ~0.3 ms of CPU in rclpy, and a
+    500 Hz timer alone took a sixth of a core.
 
     Parameters
     ----------
@@ -98,10 +102,9 @@ class ProgressPublisher:
         self._sent_at = 0
         self._pending = None
         self.last_ns = None
-        node.create_timer(min_interval_s, self.flush, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
     def publish(self, t_ns: int):
-        """Acknowledge ``t_ns`` now, or as soon as the minimum interval allows."""
+        """Acknowledge ``t_ns`` now, or at the first :meth:`flush` the minimum interval allows."""
         if t_ns == self.last_ns:
             return
         now = time.monotonic_ns()
@@ -111,8 +114,11 @@ class ProgressPublisher:
             self._pending = t_ns
 
     def flush(self):
+        """Send a held-back value once the minimum interval has passed."""
         if self._pending is not None and self._pending != self.last_ns:
-            self._send(self._pending, time.monotonic_ns())
+            now = time.monotonic_ns()
+            if now - self._sent_at >= self._interval_ns:
+                self._send(self._pending, now)
 
     def _send(self, t_ns, now):
         msg = Clock()
@@ -133,14 +139,22 @@ class ProgressGate:
         Node names whose ``/crane/progress/<name>`` must be heard.
     on_progress : callable(), optional
         Called after every acknowledgement (e.g. to resume stepping).
+    polled : bool
+        Keep the subscriptions out of the executor (:class:`PolledGroup`);
+        the owner takes the acknowledgements with :meth:`poll`, from any
+        one thread (the real-time simulator's pacing thread does, before
+        each block, and so spares the executor a wake-up per acknowledgement).
     """
 
-    def __init__(self, node, consumers, on_progress=None):
+    def __init__(self, node, consumers, on_progress=None, polled=False):
         self.consumers = tuple(consumers)
         self.progress = dict.fromkeys(self.consumers)
         self._on_progress = on_progress
-        self._subs = [node.create_subscription(Clock, progress_topic(c), self._callback(c), PROGRESS_QOS)
+        group = PolledGroup() if polled else None
+        self._subs = [node.create_subscription(Clock, progress_topic(c), self._callback(c), PROGRESS_QOS,
+                                               callback_group=group)
                       for c in self.consumers]
+        self._handlers = [(sub, self._taker(c)) for sub, c in zip(self._subs, self.consumers)]
 
     def _callback(self, name):
         def cb(msg):
@@ -148,6 +162,15 @@ class ProgressGate:
             if self._on_progress is not None:
                 self._on_progress()
         return cb
+
+    def _taker(self, name):
+        def take(msg, _info):
+            self.progress[name] = time_ns(msg.clock)
+        return take
+
+    def poll(self) -> int:
+        """Take the queued acknowledgements (``polled=True``); their number."""
+        return sum(drain(sub, handler) for sub, handler in self._handlers)
 
     @property
     def heard_all(self) -> bool:
@@ -205,15 +228,25 @@ class PolledGroup(CallbackGroup):
 
 
 class Poller:
-    """Takes the messages of its subscriptions every ``period_s`` of wall time, in batches.
+    """Takes the messages of its subscriptions every ``period_s`` of wall time, in batches, in a thread.
 
     Why not callbacks: a subscription in the executor's wait set wakes it
-    for every message that arrives on its own (~50-100 µs each); when the
-    simulator runs in real time, messages trickle in one by one and that
-    overhead alone approaches a core. Polling at a fixed rate takes whatever
+    for every message that arrives on its own; when the simulator runs in
+    real time, messages trickle in one by one and that overhead alone
+    approaches a core. Why not an executor timer either: each wake-up of
+    rclpy's executor costs 0.3-0.8 ms of CPU on this kind of machine (it
+    rebuilds its wait set in Python), so a 5 ms timer alone took a tenth
+    of a core. The poller's thread sleeps ``period_s`` and takes whatever
     has queued (reliable keep-all readers hold it) in one pass, at a cost
     independent of the message rate. The added latency (<= ``period_s``)
     affects no figure: the data carry their own stamps.
+
+    Threads: every pass runs holding :attr:`lock` (re-entrant); the owner's
+    executor callbacks that touch what the handlers touch hold it too. An
+    exception in a pass stops the thread and is raised in the executor's
+    thread (through a guard condition), so the node fails as it would in a
+    callback. The owner calls :meth:`start` at the end of its construction
+    and :meth:`stop` in its ``shutdown``.
 
     Parameters
     ----------
@@ -226,24 +259,63 @@ class Poller:
 
     def __init__(self, node, period_s=0.005, after=None):
         self.node = node
+        self.period_s = float(period_s)
         self.group = PolledGroup()
+        self.lock = threading.RLock()
         self._entries = []
         self._after = after
-        self.timer = node.create_timer(period_s, self.poll, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        #: Called after every pass, whether or not it took a message (e.g. ProgressPublisher.flush).
+        self.every_pass = []
+        self._error = None
+        self._stop = threading.Event()
+        self._wake = node.create_guard_condition(self._in_executor)
+        self._thread = threading.Thread(target=self._run, name=f"{node.get_name()} poller", daemon=True)
+
+    def start(self):
+        """Start polling (once the owner is fully built: the handlers may use all of it)."""
+        self._thread.start()
 
     def subscribe(self, msg_type, topic, handler, qos, raw=True):
         """A subscription whose messages go to ``handler(msg, info)`` at each poll."""
         sub = self.node.create_subscription(msg_type, topic, _never_called, qos, callback_group=self.group, raw=raw)
-        self._entries.append((sub, handler))
+        with self.lock:
+            self._entries.append((sub, handler))
         return sub
 
     def poll(self):
-        taken = 0
-        for sub, handler in self._entries:
-            taken += drain(sub, handler)
-        if taken and self._after is not None:
-            self._after()
-        return taken
+        """One pass: take everything queued, then ``after`` and ``every_pass``; the number taken."""
+        with self.lock:
+            taken = 0
+            for sub, handler in self._entries:
+                taken += drain(sub, handler)
+            if taken and self._after is not None:
+                self._after()
+            for call in self.every_pass:
+                call()
+            return taken
+
+    def wake(self):
+        """Wake the executor (e.g. the node just finished, so that run_node sees it at once)."""
+        self._wake.trigger()
+
+    def stop(self):
+        """End the thread after its current pass (idempotent)."""
+        self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
+
+    def _run(self):
+        try:
+            while not self._stop.wait(self.period_s):
+                self.poll()
+        except BaseException as error:  # raised again in the executor's thread
+            self._error = error
+            self._wake.trigger()
+
+    def _in_executor(self):
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
 
 
 def _never_called(msg):  # pragma: no cover - the executor never runs a PolledGroup

@@ -150,13 +150,22 @@ class RecorderNode(Node):
             if topic in RUN_TOPICS:
                 self._subscribe(topic, RUN_TOPICS[topic])
         self.progress = ProgressPublisher(self)
+        self._poller.every_pass.append(self.progress.flush)
         self.progress.publish(0)
-        self.create_timer(0.5 if self.discover else 0.1, self._discover, clock=self._wall)
-        self.create_timer(1.0, self.bag.flush, clock=self._wall)
+        self.create_timer(0.5 if self.discover else 0.1, self._locked(self._discover), clock=self._wall)
+        self.create_timer(1.0, self._locked(self.bag.flush), clock=self._wall)
         self.finished = False
         self._done_at = None
         self.exit_code = 0
+        self._poller.start()
         self.get_logger().info(f"recording {sorted(self._subs)} to {self.output}")
+
+    def _locked(self, call):
+        """``call`` holding the poller's lock: the poller's thread writes the bag and the progress."""
+        def locked():
+            with self._poller.lock:
+                call()
+        return locked
 
     # ------------------------------------------------------------ subscriptions
     def _discover(self):
@@ -232,9 +241,11 @@ class RecorderNode(Node):
             self._done_at = time.monotonic()
         elif time.monotonic() - self._done_at >= self.linger_s:
             self.finished = True
+            self._poller.wake()  # run_node checks `finished` when the executor wakes
 
     def shutdown(self):
         """Close the bag (also after SIGINT/SIGTERM): summary, indexes, metadata."""
+        self._poller.stop()
         self.bag.close()
         counts = self.bag.message_counts
         text = f"closed {self.output}: {sum(counts.values())} messages {counts}"

@@ -9,8 +9,11 @@ without a traceback.
 """
 from __future__ import annotations
 
+import gc
 import resource
+import signal
 import sys
+import threading
 import time
 
 import rclpy
@@ -53,6 +56,11 @@ def run_node(factory, name, args=None) -> int:
     code = 0
     try:
         node = factory()
+        # What start-up allocated (imports, the model, the filters) lives as
+        # long as the node; frozen out of the collector, it is not scanned
+        # again by every full collection (tens of ms that stop all threads).
+        gc.collect()
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not getattr(node, "finished", False):
@@ -64,6 +72,13 @@ def run_node(factory, name, args=None) -> int:
         print(f"{name}: error: {error}", file=sys.stderr, flush=True)
         code = EXIT_USER_ERROR
     finally:
+        # The clean-up (closing the bag, writing the report) must not be cut
+        # short: a SIGINT that rclpy has already turned into a shutdown would
+        # otherwise also surface as a KeyboardInterrupt in the middle of it
+        # (Python raises it at the main thread's next bytecode), leaving a
+        # half-written file. SIGTERM and SIGKILL still end a stuck clean-up.
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             try:
                 shutdown = getattr(node, "shutdown", None)

@@ -13,10 +13,26 @@ messages replace the rest of earlier ones (ros2_control's semantics; a zero
 Flow control (:mod:`crane_twin.nodes.flow`): the node never runs more than
 ``flow_window_s`` of simulation time ahead of the slowest consumer named in
 ``consumers``, and finishes once all have acknowledged the end.
+
+Real time: a pacing thread sleeps until each block falls due (its start
+time on the wall clock since the start, as a real-time Gazebo steps and
+then waits), takes the consumers' acknowledgements and integrates and
+publishes the block. Simulation time then leads the wall clock by up to one
+block right after a publication and trails it by the time one block takes
+just before the next; the lag statistics record both extremes. Why a thread and not a timer: every
+wake-up of rclpy's executor costs ~0.3 ms of CPU, so a 1 ms timer alone took
+almost a third of a core, and the executor's own latency set the lag; a
+sleeping thread wakes within ~0.1 ms at almost no cost. The executor keeps
+the setpoint subscription, the parameter services and the watchdog; a lock
+keeps the setpoint replacement and the integration apart.
 """
 from __future__ import annotations
 
+import gc
 import json
+import os
+import sys
+import threading
 import time
 
 import numpy as np
@@ -40,8 +56,9 @@ from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
 __all__ = ["SimulatorNode", "main", "imu_topic", "IMU_FRAME"]
 
 DT_NS = NS // STEP_RATE_HZ
-#: Check interval of the start-up / stall watchdog [s of wall time].
-WATCHDOG_S = 0.02
+#: Check interval of the start-up / stall watchdog [s of wall time]; each
+#: wake-up of rclpy's executor costs ~0.5 ms of CPU, so not much more often.
+WATCHDOG_S = 0.05
 
 
 def imu_topic(location: str) -> str:
@@ -56,6 +73,11 @@ IMU_FRAME = {loc: f"crane/{loc}" for loc in ("seat_mount", "seat", "backrest", "
 FAST_FLOW_WINDOW_S = 0.05
 REAL_TIME_FLOW_WINDOW_S = 1.0
 REAL_TIME_POLL_S = 0.001
+#: SCHED_FIFO priority of the real-time pacing thread (ros2_control's
+#: controller manager uses 50 likewise, and likewise only warns if refused).
+REAL_TIME_PRIORITY = 50
+#: Python's GIL switch interval in real time [s] (default 0.005).
+GIL_SWITCH_INTERVAL_S = 0.0005
 
 class SimulatorNode(Node):
     """The crane simulator node (see the module docstring)."""
@@ -102,6 +124,11 @@ class SimulatorNode(Node):
                                    "(REP 145); negative: not provided (element 0 = -1)",
                                    read_only=False, float_range=(-1.0, 1e6))
         self.lag_file = ps.declare("lag_file", "", "write real-time lag statistics (JSON) here at the end")
+        self.real_time_priority = ps.declare("real_time_priority", REAL_TIME_PRIORITY,
+                                             "real time: SCHED_FIFO priority of the pacing thread (1-99; "
+                                             "needs CAP_SYS_NICE or an rtprio limit, else a warning and "
+                                             "normal scheduling); 0: normal scheduling",
+                                             int_range=(0, 99))
         reject_undeclared_parameters(self)
         if self.consumers == [""]:
             self.consumers = []
@@ -130,11 +157,14 @@ class SimulatorNode(Node):
         self.create_subscription(JointTrajectory, "/crane/drive_setpoints", self._on_setpoints, SETPOINT_QOS)
         self.add_post_set_parameters_callback(self._after_set)
 
-        self.gate = ProgressGate(self, self.consumers, on_progress=self._kick)
+        self.gate = ProgressGate(self, self.consumers, on_progress=self._kick, polled=self.real_time)
         self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
         self._work = self.create_guard_condition(self._step)
         self._watchdog = self.create_timer(WATCHDOG_S, self._watch, clock=self._wall)
         self._pacer = None
+        self._pacer_error = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
         self.state = "waiting"
         self.have_setpoints = False
         self.finished = False
@@ -142,7 +172,8 @@ class SimulatorNode(Node):
         self._t_created = time.monotonic()
         self._t_blocked = None
         self._t0 = None
-        self.lags_ns = []
+        self.lags_ns = []      # per block: wall - simulation time just before its publication [ns]
+        self.leads_ns = []     # per block: simulation - wall time just after it [ns]
         self.published = {"imu": 0, "joint_states": 0, "clock": 0}
         self.get_logger().info(
             f"case {self.case}, {self.duration_s:g} s, Imu {self.accel_rate_hz} Hz, joints "
@@ -153,8 +184,9 @@ class SimulatorNode(Node):
     # ------------------------------------------------------------ inputs
     def _on_setpoints(self, msg):
         try:
-            knots = trajectory_knots(msg, self.stream.drive_names, self.stream.time_ns)
-            self.stream.replace(*knots)
+            with self._lock:
+                knots = trajectory_knots(msg, self.stream.drive_names, self.stream.time_ns)
+                self.stream.replace(*knots)
         except ValueError as error:
             self.get_logger().error(f"rejected trajectory on /crane/drive_setpoints: {error}")
             return
@@ -176,8 +208,9 @@ class SimulatorNode(Node):
             elif p.name.endswith("_variance"):
                 vals = {q: self.get_parameter(q).value for q in
                         ("orientation_variance", "angular_velocity_variance", "linear_acceleration_variance")}
-                for _, filler, _ in self._imu:
-                    filler.set_covariances(*vals.values())
+                with self._lock:
+                    for _, filler, _ in self._imu:
+                        filler.set_covariances(*vals.values())
 
     # ------------------------------------------------------------ start-up and watchdog
     def _consumers_matched(self):
@@ -186,7 +219,10 @@ class SimulatorNode(Node):
 
     def _watch(self):
         now = time.monotonic()
+        self._raise_pacer_error()
         if self.state == "waiting":
+            if self.real_time:
+                self.gate.poll()
             ready = (self.have_setpoints or not self.wait_for_setpoints) and self._consumers_matched()
             if ready:
                 self._start()
@@ -215,12 +251,22 @@ class SimulatorNode(Node):
             # The first block carries one-time costs (first calls into the
             # compiled kernel and the filters, the consumers' first messages);
             # the wall clock is anchored after it, so pacing starts warm.
-            self._one_block()
+            with self._lock:
+                self._one_block()
+            # A thread waiting for the GIL asks for it after the switch interval
+            # (5 ms by default); the pacing thread must not wait that long
+            # behind the executor's Python code.
+            sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+            # A full garbage collection over everything the imports made (numba,
+            # scipy, rclpy) stops every thread for ~50-100 ms; done once now
+            # and frozen out of later collections, it never comes due mid-run.
+            gc.collect()
+            gc.freeze()
             self._t0 = time.monotonic_ns() - self.stream.time_ns
             self.lags_ns.clear()
-            # Poll the wall clock every millisecond so a block starts within
-            # 1 ms of falling due, whatever the block length.
-            self._pacer = self.create_timer(REAL_TIME_POLL_S, self._step, clock=self._wall)
+            self.leads_ns.clear()
+            self._pacer = threading.Thread(target=self._pace, name="crane_twin pacer", daemon=True)
+            self._pacer.start()
         else:
             self._work.trigger()
 
@@ -230,18 +276,63 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------ stepping
     def _step(self):
+        """As fast as possible: one block per wake-up of the guard condition (re-triggered)."""
+        self._raise_pacer_error()
+        if self.real_time:
+            return  # the pacing thread steps; this wake-up only lets run_node see the end
         if self.state == "running":
-            if self.real_time:
-                due = time.monotonic_ns() - self._t0
-                # Catch up block by block when late; each block waits for the consumers.
-                while self.state == "running" and self.stream.time_ns + self.block_steps * DT_NS <= due:
-                    if not self._one_block():
-                        break
-            else:
-                if self._one_block():
-                    self._work.trigger()
+            if self._one_block():
+                self._work.trigger()
         if self.state == "finishing" and self.gate.allows(self.end_ns):
             self._finish()
+
+    def _pace(self):
+        """Real time (thread): each block when its end falls due on the wall clock, then the end."""
+        self._raise_priority()
+        try:
+            while self.state == "running" and not self._stop.is_set():
+                delay = self._t0 + self.stream.time_ns - time.monotonic_ns()
+                if delay > 0 and self._stop.wait(delay / NS):
+                    return
+                # Late: the next block at once, block by block until caught up.
+                self.gate.poll()
+                with self._lock:
+                    advanced = self._one_block()
+                if not advanced and self.state == "running":
+                    self._stop.wait(REAL_TIME_POLL_S)  # a consumer is behind: look again shortly
+            while self.state == "finishing" and not self._stop.is_set():
+                self.gate.poll()
+                if self.gate.allows(self.end_ns):
+                    self._finish()
+                    break
+                self._stop.wait(REAL_TIME_POLL_S)
+        except BaseException as error:  # handed to the executor's thread, which reports it
+            self._pacer_error = error
+        if not self._stop.is_set():
+            self._work.trigger()  # wake the executor: the run ended or failed
+
+    def _raise_priority(self):
+        """SCHED_FIFO for the calling (pacing) thread, if asked for and permitted."""
+        if self.real_time_priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.real_time_priority))
+            self.get_logger().info(f"pacing thread at SCHED_FIFO priority {self.real_time_priority}")
+        except (AttributeError, OSError) as error:
+            self.get_logger().warning(f"real_time_priority {self.real_time_priority} refused ({error}); "
+                                      "pacing with normal scheduling (grant CAP_SYS_NICE or an rtprio "
+                                      "limit, see docs/ros.md)")
+
+    def _raise_pacer_error(self):
+        if self._pacer_error is not None:
+            error, self._pacer_error = self._pacer_error, None
+            raise error
+
+    def shutdown(self):
+        """Stop the pacing thread before the node's entities go (SIGINT, an error, the end)."""
+        self._stop.set()
+        if self._pacer is not None:
+            self._pacer.join(timeout=2.0)
 
     def _one_block(self) -> bool:
         """Integrate and publish one block if the consumers allow; False if blocked or done."""
@@ -258,9 +349,12 @@ class SimulatorNode(Node):
         n = self.block_steps
         if self.end_ns is not None:
             n = min(n, (self.end_ns - t) // DT_NS)
+        before_ns = self.stream.time_ns
         self._publish(self.stream.advance(n))
         if self._t0 is not None and self.real_time:
-            self.lags_ns.append(time.monotonic_ns() - self._t0 - self.stream.time_ns)
+            wall = time.monotonic_ns() - self._t0
+            self.lags_ns.append(wall - before_ns)
+            self.leads_ns.append(self.stream.time_ns - wall)
         return True
 
     def _publish(self, b):
@@ -288,12 +382,21 @@ class SimulatorNode(Node):
         msg = (f"done: {sim:g} s simulated in {wall:.2f} s wall (real-time factor {sim / wall:.2f}); "
                f"published {self.published}")
         if self.lags_ns:
-            lag = np.asarray(self.lags_ns) / 1e6
-            stats = {"p50_ms": float(np.percentile(lag, 50)), "p99_ms": float(np.percentile(lag, 99)),
-                     "max_ms": float(lag.max()), "blocks": int(lag.size),
+            behind = np.asarray(self.lags_ns) / 1e6
+            ahead = np.asarray(self.leads_ns) / 1e6
+            # |simulation - wall time| at its two extremes in each block's cycle:
+            # just before a publication (behind) and just after it (ahead).
+            lag = np.maximum(behind, ahead)
+
+            def summary(x):
+                return {"p50_ms": float(np.percentile(x, 50)), "p99_ms": float(np.percentile(x, 99)),
+                        "max_ms": float(x.max())}
+            stats = {**summary(lag), "blocks": int(lag.size), "block_ms": self.block_steps * DT_NS / 1e6,
+                     "behind": summary(behind), "ahead": summary(ahead),
                      # a profile of the lag: every 0.5 s of simulation time
                      "profile_ms": lag[:: max(1, int(round(0.5e9 / (self.block_steps * DT_NS))))].round(3).tolist()}
-            msg += f"; real-time lag p50 {stats['p50_ms']:.3f} ms, p99 {stats['p99_ms']:.3f} ms"
+            msg += (f"; real-time lag |sim - wall| p50 {stats['p50_ms']:.3f} ms, p99 {stats['p99_ms']:.3f} ms, "
+                    f"max {stats['max_ms']:.3f} ms")
         else:
             stats = None
         if self.lag_file:
