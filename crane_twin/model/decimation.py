@@ -13,18 +13,8 @@ equilibrium start) has no start-up transient.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from scipy import signal
-
-try:
-    # scipy's own compiled SOS kernel, as sosfilt calls it after its argument
-    # handling: in place on channel-major C-ordered x (channels, n) and zi
-    # (channels, sections, 2). sosfilt's wrapper (axis moves, copies, checks)
-    # costs more than the filtering of a 40-step block; calling the kernel on
-    # the same layout gives the same numbers. Private API (as in
-    # crane_twin.comfort.evaluator): if it moves, the public sosfilt is used.
-    from scipy.signal._sosfilt import _sosfilt as _sos_kernel
-except ImportError:  # pragma: no cover - depends on the scipy version
-    _sos_kernel = None
 
 __all__ = ["Decimator", "antialias_sos"]
 
@@ -39,6 +29,51 @@ def antialias_sos(factor: int):
     frequency, 0.5/factor of the input rate.
     """
     return signal.cheby2(ORDER, STOPBAND_DB, 1.0 / factor, btype="low", output="sos")
+
+
+@njit(cache=True, error_model="numpy")
+def _sos_decimate(sos, x, z0, z1, first, factor, out, cur):
+    """Run samples through the cascaded sections and keep every ``factor``-th output.
+
+    The arithmetic per channel is scipy's sosfilt (transposed direct form II,
+    scipy/signal/_sosfilt.pyx) operation for operation, so the samples are
+    bit-identical to it (test/test_decimation_kernel.py). Channels are the
+    inner loop: they are independent, so the compiler runs several at once,
+    and blocks come row-major from the simulator, so no transposed copies.
+
+    Parameters
+    ----------
+    sos : (sections, 6)
+        Second-order sections (b0, b1, b2, 1, a1, a2).
+    x : (n, channels)
+        Input samples.
+    z0, z1 : (sections, channels)
+        The two delay states of each section, updated in place.
+    first, factor : int
+        Keep the outputs of rows first, first + factor, ...
+    out : (m, channels)
+        The kept outputs, m = number of such rows below n.
+    cur : (channels,)
+        Scratch.
+    """
+    n = x.shape[0]
+    c = x.shape[1]
+    k = 0
+    for i in range(n):
+        cur[:] = x[i]
+        for s in range(sos.shape[0]):
+            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+            za = z0[s]
+            zb = z1[s]
+            for ch in range(c):
+                xc = cur[ch]
+                xn = b0 * xc + za[ch]
+                za[ch] = b1 * xc - a1 * xn + zb[ch]
+                zb[ch] = b2 * xc - a2 * xn
+                cur[ch] = xn
+        if i >= first and (i - first) % factor == 0:
+            out[k] = cur
+            k += 1
 
 
 class Decimator:
@@ -59,7 +94,8 @@ class Decimator:
         self.factor = factor
         self.n_channels = int(n_channels)
         self._sos = antialias_sos(factor) if factor > 1 else None
-        self._zi = None  # filter state, channel-major (n_channels, sections, 2)
+        self._z0 = self._z1 = None  # the sections' delay states, (sections, n_channels) each
+        self._cur = np.empty(self.n_channels)
         self._phase = 0  # samples consumed since the last output sample
 
     def process(self, block):
@@ -67,46 +103,18 @@ class Decimator:
         x = np.asarray(block, dtype=float).reshape(-1, self.n_channels)
         if self._sos is None:
             return x.copy()
-        # The kernel filters channel-major rows in place: a transposed copy.
-        return self.process_channels(np.array(x.T, order="C"))
-
-    def process_channels(self, xt):
-        """:meth:`process` for channel-major samples, filtered in place.
-
-        Saves the transposed copy when the caller can assemble the block
-        channel-major itself (the simulator node's pipeline does).
-
-        Parameters
-        ----------
-        xt : float64 C-ordered array (n_channels, n)
-            Samples, one row per channel; overwritten by the filtered samples
-            (with factor 1 left as it is).
-
-        Returns
-        -------
-        (m, n_channels)
-            The decimated samples, a view of ``xt``.
-        """
-        if xt.dtype != np.float64 or not xt.flags.c_contiguous or xt.ndim != 2 or xt.shape[0] != self.n_channels:
-            raise ValueError(f"expected a C-ordered float64 array ({self.n_channels}, n), got {xt.dtype} {xt.shape}")
-        n = xt.shape[1]
-        if self._sos is None:
-            return xt.T
+        n = x.shape[0]
         if n == 0:
             return np.empty((0, self.n_channels))
-        if self._zi is None:
+        if self._z0 is None:
             # steady state at the first sample: zi0 (sections, 2) scaled per channel
             zi0 = signal.sosfilt_zi(self._sos)
-            self._zi = xt[:, 0][:, None, None] * zi0[None, :, :]
-        if _sos_kernel is not None:
-            _sos_kernel(self._sos, xt, self._zi)
-        else:
-            y, zf = signal.sosfilt(self._sos, xt, axis=-1, zi=np.moveaxis(self._zi, 0, 1))
-            xt[...] = y
-            self._zi = np.ascontiguousarray(np.moveaxis(zf, 1, 0))
-        # Output at integration steps that are multiples of factor: input sample i is step (consumed + i + 1).
+            self._z0 = zi0[:, 0][:, None] * x[0][None, :]
+            self._z1 = zi0[:, 1][:, None] * x[0][None, :]
+        # Output at integration steps that are multiples of factor: input row i is step (consumed + i + 1).
         first = self.factor - 1 - self._phase
-        out = xt[:, first :: self.factor].T if first < n else np.empty((0, self.n_channels))
+        out = np.empty(((n - 1 - first) // self.factor + 1 if first < n else 0, self.n_channels))
+        _sos_decimate(self._sos, np.ascontiguousarray(x), self._z0, self._z1, first, self.factor, out, self._cur)
         self._phase = (self._phase + n) % self.factor
         return out
 
