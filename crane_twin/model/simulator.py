@@ -311,6 +311,32 @@ class Simulator:
         SimulationDiverged
             On a non-finite or runaway state.
         """
+        times, out = self._advance_arrays(drive_pos, drive_vel)
+        return StepBlock(
+            time_ns=times, q=out["o_q"], qd=out["o_qd"], drive_effort=out["o_drv"], friction=out["o_f"],
+            friction_coefficient=out["o_mu"], reaction_force=out["o_rf"], reaction_moment=out["o_rm"],
+            acceleration={loc: out["o_acc"][:, k] for k, loc in enumerate(LOCATIONS)},
+            angular_velocity={loc: out["o_angvel"][:, k] for k, loc in enumerate(LOCATIONS)},
+            orientation={loc: out["o_quat"][:, k] for k, loc in enumerate(LOCATIONS)},
+        )
+
+    def _advance_arrays(self, drive_pos, drive_vel):
+        """:meth:`advance`'s integration, returning the kernel's output arrays as they are.
+
+        For callers that repack the outputs anyway (the node's pipeline), which
+        saves building the per-location dicts of a :class:`StepBlock`.
+
+        Returns
+        -------
+        times : int64 (n,)
+            Simulation time at the end of each step [ns].
+        out : dict
+            ``o_q``, ``o_qd`` (n, 19), ``o_drv`` (n, 5), ``o_f``, ``o_mu`` (n, 7),
+            ``o_rf``, ``o_rm`` (n, 7, 3), ``o_acc``, ``o_angvel`` (n, 4, 3) and
+            ``o_quat`` (n, 4, 4), locations in :data:`LOCATIONS` order: the
+            arrays behind the :class:`StepBlock` fields (``o_drv`` is
+            ``drive_effort``, ``o_acc[:, k]`` is ``acceleration[LOCATIONS[k]]``, ...).
+        """
         dpos = np.ascontiguousarray(drive_pos, dtype=float)
         dvel = np.ascontiguousarray(drive_vel, dtype=float)
         if dpos.ndim != 2 or dpos.shape[1] != 5 or dpos.shape[0] % 2 != 1 or dvel.shape != dpos.shape:
@@ -332,13 +358,7 @@ class Simulator:
             raise SimulationDiverged(f"{why} within the block ending at t = {times[-1] * 1e-9:.4f} s (case {self.case.name})")
         self.time_ns = int(times[-1]) if n else self.time_ns
         self._cache_input = (dpos[-1].tobytes(), dvel[-1].tobytes())
-        return StepBlock(
-            time_ns=times, q=out["o_q"], qd=out["o_qd"], drive_effort=out["o_drv"], friction=out["o_f"],
-            friction_coefficient=out["o_mu"], reaction_force=out["o_rf"], reaction_moment=out["o_rm"],
-            acceleration={loc: out["o_acc"][:, k] for k, loc in enumerate(LOCATIONS)},
-            angular_velocity={loc: out["o_angvel"][:, k] for k, loc in enumerate(LOCATIONS)},
-            orientation={loc: out["o_quat"][:, k] for k, loc in enumerate(LOCATIONS)},
-        )
+        return times, out
 
 
 def specific_force(acceleration, orientation, gravity=9.81):
