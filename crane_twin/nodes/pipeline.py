@@ -3,10 +3,13 @@
 numpy only (no rclpy), so that it can be tested against
 :func:`crane_twin.model.simulator.simulate` without a ROS graph. It uses the
 very pieces ``simulate`` uses, in the same arrangement (the same
-interpolator, :meth:`Simulator.advance`, one :class:`Decimator` over the 24
-acceleration-rate channels and one over the joint channels, orientation
-sampled at the decimated instants); the decimators' output does not depend
-on the block sizes, which is why the ROS run equals the in-process run.
+interpolator, :meth:`Simulator.advance`'s integration, one :class:`Decimator`
+over the 24 acceleration-rate channels and one over the joint channels,
+orientation sampled at the decimated instants); the decimators' output does
+not depend on the block sizes, which is why the ROS run equals the
+in-process run. Blocks are packed straight from the kernel's output arrays,
+because at the node's 40-step blocks the repacking, not the arithmetic, is
+what the numpy side costs.
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ if STEP_RATE_HZ * DT_NS != 1_000_000_000:  # pragma: no cover - guards a change 
 
 #: Column of each drive among the 19 coordinates (the 6 base coordinates come first).
 effort_columns = tuple(6 + j for j in DRIVE_JOINT_INDEX)
+_EFFORT_COLUMNS = np.array(effort_columns)  # as an index array, built once
 
 
 @dataclass
@@ -110,16 +114,21 @@ class TwinStream:
         SimulationDiverged
             On a non-finite or runaway state.
         """
+        n = int(n)
         sim = self.sim
         t = sim.time_ns + (DT_NS // 2) * np.arange(2 * n + 1, dtype=np.int64)
         pos, vel = self.interpolator.sample(t)
-        block = sim.advance(pos, vel)
-        acc = np.concatenate([block.acceleration[loc] for loc in LOCATIONS]
-                             + [block.angular_velocity[loc] for loc in LOCATIONS], axis=1)
-        acc = self._dec_acc.process(acc)
-        steps = self.steps + np.arange(1, n + 1)
-        pick = steps % self.accel_decimation == 0
-        joint = self._dec_joint.process(np.concatenate([block.q, block.qd, block.drive_effort], axis=1))
+        _, out = sim._advance_arrays(pos, vel)
+        # Each block straight from the kernel's (n, ...) arrays: one concatenation,
+        # where gathering the StepBlock's per-location views took one per location.
+        # Channels: acceleration then angular velocity, location by location, x y z.
+        acc = self._dec_acc.process(np.concatenate([out["o_acc"].reshape(n, 12), out["o_angvel"].reshape(n, 12)],
+                                                   axis=1))
+        joint = self._dec_joint.process(np.concatenate([out["o_q"], out["o_qd"], out["o_drv"]], axis=1))
+        # Orientation is sampled at the acceleration instants: the steps (steps + i + 1)
+        # that are multiples of the decimation, i.e. a slice from the first such i.
+        first = -(self.steps + 1) % self.accel_decimation
+        quat = out["o_quat"][first::self.accel_decimation]
         self.steps += n
         m, k = acc.shape[0], joint.shape[0]
         acc_t = DT_NS * self.accel_decimation * np.arange(self._n_acc + 1, self._n_acc + m + 1, dtype=np.int64)
@@ -127,11 +136,11 @@ class TwinStream:
         self._n_acc += m
         self._n_joint += k
         effort = np.zeros((k, 19))
-        effort[:, list(effort_columns)] = joint[:, 38:43]
+        effort[:, _EFFORT_COLUMNS] = joint[:, 38:43]
         return StreamBlock(
             end_ns=sim.time_ns, accel_time_ns=acc_t,
             acceleration={loc: acc[:, 3 * i:3 * i + 3] for i, loc in enumerate(LOCATIONS)},
             angular_velocity={loc: acc[:, 12 + 3 * i:15 + 3 * i] for i, loc in enumerate(LOCATIONS)},
-            orientation={loc: block.orientation[loc][pick] for loc in LOCATIONS},
+            orientation={loc: quat[:, i] for i, loc in enumerate(LOCATIONS)},
             joint_time_ns=joint_t, q=joint[:, :19], qd=joint[:, 19:38], effort=effort,
         )
