@@ -311,7 +311,9 @@ class Simulator:
         SimulationDiverged
             On a non-finite or runaway state.
         """
-        times, out = self._advance_arrays(drive_pos, drive_vel)
+        start_ns = self.time_ns
+        out = self._advance_arrays(drive_pos, drive_vel)
+        times = start_ns + DT_NS * np.arange(1, out["o_q"].shape[0] + 1, dtype=np.int64)
         return StepBlock(
             time_ns=times, q=out["o_q"], qd=out["o_qd"], drive_effort=out["o_drv"], friction=out["o_f"],
             friction_coefficient=out["o_mu"], reaction_force=out["o_rf"], reaction_moment=out["o_rm"],
@@ -320,16 +322,23 @@ class Simulator:
             orientation={loc: out["o_quat"][:, k] for k, loc in enumerate(LOCATIONS)},
         )
 
-    def _advance_arrays(self, drive_pos, drive_vel):
+    def _advance_arrays(self, drive_pos, drive_vel, out=None):
         """:meth:`advance`'s integration, returning the kernel's output arrays as they are.
 
-        For callers that repack the outputs anyway (the node's pipeline), which
-        saves building the per-location dicts of a :class:`StepBlock`.
+        For callers that repack the outputs anyway (the node's pipeline): no
+        per-location dicts of a :class:`StepBlock`, no step times, and the
+        output arrays of an earlier block can be written over.
+
+        Parameters
+        ----------
+        drive_pos, drive_vel : arrays (2n+1, 5)
+            As for :meth:`advance`.
+        out : dict, optional
+            A dict this method returned for a block of the same n, to be
+            overwritten (its contents must no longer be needed); default new arrays.
 
         Returns
         -------
-        times : int64 (n,)
-            Simulation time at the end of each step [ns].
         out : dict
             ``o_q``, ``o_qd`` (n, 19), ``o_drv`` (n, 5), ``o_f``, ``o_mu`` (n, 7),
             ``o_rf``, ``o_rm`` (n, 7, 3), ``o_acc``, ``o_angvel`` (n, 4, 3) and
@@ -342,23 +351,26 @@ class Simulator:
         if dpos.ndim != 2 or dpos.shape[1] != 5 or dpos.shape[0] % 2 != 1 or dvel.shape != dpos.shape:
             raise ValueError(f"drive_pos and drive_vel must both have shape (2n+1, 5), got {dpos.shape} and {dvel.shape}")
         n = (dpos.shape[0] - 1) // 2
+        if out is not None and out["o_q"].shape[0] != n:
+            raise ValueError(f"out holds blocks of {out['o_q'].shape[0]} steps, not {n}")
         self._ensure_cache(dpos[0], dvel[0])
-        out = dict(
-            o_q=np.empty((n, 19)), o_qd=np.empty((n, 19)), o_drv=np.empty((n, 5)), o_f=np.empty((n, 7)),
-            o_mu=np.empty((n, 7)), o_rf=np.empty((n, 7, 3)), o_rm=np.empty((n, 7, 3)), o_acc=np.empty((n, 4, 3)),
-            o_angvel=np.empty((n, 4, 3)), o_quat=np.empty((n, 4, 4)),
-        )
+        if out is None:
+            out = dict(
+                o_q=np.empty((n, 19)), o_qd=np.empty((n, 19)), o_drv=np.empty((n, 5)), o_f=np.empty((n, 7)),
+                o_mu=np.empty((n, 7)), o_rf=np.empty((n, 7, 3)), o_rm=np.empty((n, 7, 3)), o_acc=np.empty((n, 4, 3)),
+                o_angvel=np.empty((n, 4, 3)), o_quat=np.empty((n, 4, 4)),
+            )
         a = self.arrays
         status = K.advance_block(self._state, dpos, dvel, DT, *a.kernel_args(), a.pts, a.misc, self._work,
                                  *out.values(), self.stats)
-        times = self.time_ns + DT_NS * np.arange(1, n + 1, dtype=np.int64)
+        end_ns = self.time_ns + DT_NS * n
         if status != 0:
             self._cache_input = None
             why = "non-finite or runaway state" if status == 1 else "mass matrix not positive definite"
-            raise SimulationDiverged(f"{why} within the block ending at t = {times[-1] * 1e-9:.4f} s (case {self.case.name})")
-        self.time_ns = int(times[-1]) if n else self.time_ns
+            raise SimulationDiverged(f"{why} within the block ending at t = {end_ns * 1e-9:.4f} s (case {self.case.name})")
+        self.time_ns = end_ns
         self._cache_input = (dpos[-1].tobytes(), dvel[-1].tobytes())
-        return times, out
+        return out
 
 
 def specific_force(acceleration, orientation, gravity=9.81):
