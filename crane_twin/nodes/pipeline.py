@@ -91,6 +91,7 @@ class TwinStream:
         self.steps = 0
         self._n_acc = 0
         self._n_joint = 0
+        self._out = None  # the kernel's output arrays of the last block, reused
 
     @property
     def time_ns(self) -> int:
@@ -118,7 +119,10 @@ class TwinStream:
         sim = self.sim
         t = sim.time_ns + (DT_NS // 2) * np.arange(2 * n + 1, dtype=np.int64)
         pos, vel = self.interpolator.sample(t)
-        _, out = sim._advance_arrays(pos, vel)
+        # The kernel writes into the previous block's output arrays when n repeats
+        # (the node's blocks all have one size): everything below copies out of them.
+        reuse = self._out if self._out is not None and self._out["o_q"].shape[0] == n else None
+        out = self._out = sim._advance_arrays(pos, vel, reuse)
         # Each block straight from the kernel's (n, ...) arrays: one concatenation,
         # where gathering the StepBlock's per-location views took one per location.
         # Channels: acceleration then angular velocity, location by location, x y z.
@@ -128,7 +132,7 @@ class TwinStream:
         # Orientation is sampled at the acceleration instants: the steps (steps + i + 1)
         # that are multiples of the decimation, i.e. a slice from the first such i.
         first = -(self.steps + 1) % self.accel_decimation
-        quat = out["o_quat"][first::self.accel_decimation]
+        quat = out["o_quat"][first::self.accel_decimation].copy()  # a copy: out is reused
         self.steps += n
         m, k = acc.shape[0], joint.shape[0]
         acc_t = DT_NS * self.accel_decimation * np.arange(self._n_acc + 1, self._n_acc + m + 1, dtype=np.int64)
@@ -136,7 +140,8 @@ class TwinStream:
         self._n_acc += m
         self._n_joint += k
         effort = np.zeros((k, 19))
-        effort[:, _EFFORT_COLUMNS] = joint[:, 38:43]
+        if k:  # most 4 ms blocks have no joint-rate sample
+            effort[:, _EFFORT_COLUMNS] = joint[:, 38:43]
         return StreamBlock(
             end_ns=sim.time_ns, accel_time_ns=acc_t,
             acceleration={loc: acc[:, 3 * i:3 * i + 3] for i, loc in enumerate(LOCATIONS)},
