@@ -47,7 +47,7 @@ def test_output_rows_follow_the_phase_for_every_block_length():
     for n in range(1, 25):
         d = Decimator(10, 3)
         parts = [d.process(x[a:a + n]) for a in range(0, 700, n)]
-        assert all(p.shape[1] == 3 and p.flags.c_contiguous for p in parts)
+        assert all(p.shape[1] == 3 and p.flags.f_contiguous for p in parts)  # column-major, as sosfilt's was
         np.testing.assert_array_equal(np.concatenate(parts), sosfilt_reference(10, x, tuple(range(0, 700, n)) + (700,)))
 
 

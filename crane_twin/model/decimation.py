@@ -51,7 +51,7 @@ def _sos_decimate(sos, x, z0, z1, first, factor, out, cur):
         The two delay states of each section, updated in place.
     first, factor : int
         Keep the outputs of rows first, first + factor, ...
-    out : (m, channels)
+    out : (m, channels), any layout
         The kept outputs, m = number of such rows below n.
     cur : (channels,)
         Scratch.
@@ -72,7 +72,8 @@ def _sos_decimate(sos, x, z0, z1, first, factor, out, cur):
                 zb[ch] = b2 * xc - a2 * xn
                 cur[ch] = xn
         if i >= first and (i - first) % factor == 0:
-            out[k] = cur
+            for ch in range(c):
+                out[k, ch] = cur[ch]
             k += 1
 
 
@@ -113,7 +114,11 @@ class Decimator:
             self._z1 = zi0[:, 1][:, None] * x[0][None, :]
         # Output at integration steps that are multiples of factor: input row i is step (consumed + i + 1).
         first = self.factor - 1 - self._phase
-        out = np.empty(((n - 1 - first) // self.factor + 1 if first < n else 0, self.n_channels))
+        m = (n - 1 - first) // self.factor + 1 if first < n else 0
+        # Column-major, as sosfilt's output along axis 0 was: concatenations of
+        # blocks stay column-major, so reductions over them (simulate's summary
+        # RMS) add in the same order as before, to the last bit.
+        out = np.empty((self.n_channels, m)).T
         _sos_decimate(self._sos, np.ascontiguousarray(x), self._z0, self._z1, first, self.factor, out, self._cur)
         self._phase = (self._phase + n) % self.factor
         return out
