@@ -17,7 +17,7 @@ simulator:
     joint_rate_hz: 100           # JointState rate; divides 10 kHz
     clock_rate_hz: 100           # /clock rate; divides 10 kHz
     real_time: false
-    block_steps: 0               # 0 = 100 steps (fast), 40 steps (real time)
+    block_steps: 0               # 0 = 100 steps (fast), 20 steps (real time)
     wait_for_setpoints: true
     setpoint_timeout_s: 30.0
     consumers: [recorder, comfort]

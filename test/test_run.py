@@ -198,10 +198,10 @@ def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     stats = json.loads((tmp_path / "report.json").read_text())["run"]["simulator"]
     lag = stats["lag"]
-    assert lag["blocks"] == 374 and 0 <= lag["p50_ms"] <= lag["p99_ms"] <= lag["max_ms"]
+    assert lag["blocks"] == 749 and 0 <= lag["p50_ms"] <= lag["p99_ms"] <= lag["max_ms"]
     # Paced as a real-time Gazebo: a block is integrated once the wall clock reaches
-    # its start, so simulation time leads by at most one block (4 ms), never more.
-    assert lag["block_ms"] == 4.0 and lag["ahead"]["max_ms"] <= lag["block_ms"]
+    # its start, so simulation time leads by at most one block (2 ms), never more.
+    assert lag["block_ms"] == 2.0 and lag["ahead"]["max_ms"] <= lag["block_ms"]
     assert stats["wall_s"] >= 1.5 - lag["block_ms"] / 1e3
 
 

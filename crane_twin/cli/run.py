@@ -31,6 +31,8 @@ from crane_twin.errors import ConfigError, CraneTwinError
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
 NODES = ("simulator", "recorder", "comfort", "trajectory")
+#: Consumers started SCHED_BATCH with --real-time (see _batch_and_die_with_parent).
+REAL_TIME_BATCH_NODES = ("comfort", "recorder")
 #: Wall time [s] a node gets to exit after SIGINT before it is killed.
 STOP_GRACE_S = 10.0
 
@@ -135,6 +137,20 @@ def child_env(logs: Path, real_time: bool = False) -> dict:
     return env
 
 
+def _batch_and_die_with_parent():
+    """preexec_fn of a consumer in real time: :func:`_die_with_parent`, and SCHED_BATCH.
+
+    A batch process gets the same share of the CPU but does not preempt
+    others when it wakes, so the simulator's pacing thread is not kept
+    waiting behind a consumer's burst of intake (no privilege needed).
+    """
+    _die_with_parent()
+    try:
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except (AttributeError, OSError):  # not Linux: normal scheduling
+        pass
+
+
 def _die_with_parent():
     """preexec_fn: the child gets SIGTERM if crane-twin run dies (Linux prctl PR_SET_PDEATHSIG)."""
     try:
@@ -147,12 +163,13 @@ def _die_with_parent():
 class Child:
     """One node process with its log file."""
 
-    def __init__(self, name, argv, env, log_path):
+    def __init__(self, name, argv, env, log_path, batch=False):
         self.name = name
         self.log_path = log_path
         self._log = open(log_path, "w")
         self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+                                     stdin=subprocess.DEVNULL,
+                                     preexec_fn=_batch_and_die_with_parent if batch else _die_with_parent)
 
     @property
     def returncode(self):
@@ -224,7 +241,8 @@ def run(args) -> int:
                 argv += ["--params-file", str(p.resolve())]
             for key, value in overrides[name].items():
                 argv += ["-p", f"{key}:={_ros_value(value)}"]
-            children[name] = Child(name, argv, env, out / "logs" / f"{name}.log")
+            children[name] = Child(name, argv, env, out / "logs" / f"{name}.log",
+                                   batch=args.real_time and name in REAL_TIME_BATCH_NODES)
         print(f"crane-twin run: {args.case}, {args.duration:g} s{' in real time' if args.real_time else ''}, "
               f"nodes {', '.join(names)} (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), logs in "
               f"{out / 'logs'}", file=sys.stderr, flush=True)

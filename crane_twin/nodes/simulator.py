@@ -73,6 +73,10 @@ IMU_FRAME = {loc: f"crane/{loc}" for loc in ("seat_mount", "seat", "backrest", "
 FAST_FLOW_WINDOW_S = 0.05
 REAL_TIME_FLOW_WINDOW_S = 1.0
 REAL_TIME_POLL_S = 0.001
+#: RK4 steps per block in real time: simulation time leads the wall clock by
+#: up to one block after a publication, so 2 ms keeps |sim - wall| well
+#: inside 5 ms; a shorter block costs more CPU per simulated second.
+REAL_TIME_BLOCK_STEPS = 20
 #: SCHED_FIFO priority of the real-time pacing thread (ros2_control's
 #: controller manager uses 50 likewise, and likewise only warns if refused).
 REAL_TIME_PRIORITY = 50
@@ -100,7 +104,8 @@ class SimulatorNode(Node):
                                         check=check_rate)
         self.real_time = ps.declare("real_time", False, "pace simulation time to the wall clock")
         self.block_steps = ps.declare("block_steps", 0, "RK4 steps per published block; 0: 100 "
-                                      "(10 ms) as fast as possible, 40 (4 ms) in real time",
+                                      f"(10 ms) as fast as possible, {REAL_TIME_BLOCK_STEPS} "
+                                      f"({REAL_TIME_BLOCK_STEPS // 10} ms) in real time",
                                       int_range=(0, 100_000))
         self.wait_for_setpoints = ps.declare("wait_for_setpoints", True, "wait for a trajectory on "
                                              "/crane/drive_setpoints before integrating")
@@ -139,7 +144,7 @@ class SimulatorNode(Node):
                                  STEP_RATE_HZ // self.joint_rate_hz)
         self.end_ns = int(round(self.duration_s * NS / DT_NS)) * DT_NS if self.duration_s > 0 else None
         if self.block_steps == 0:
-            self.block_steps = 40 if self.real_time else 100
+            self.block_steps = REAL_TIME_BLOCK_STEPS if self.real_time else 100
         self._set_flow_window(self.flow_window_s)
         self._clock_period_ns = NS // self.clock_rate_hz
         self._next_clock_ns = self._clock_period_ns
@@ -391,7 +396,10 @@ class SimulatorNode(Node):
             def summary(x):
                 return {"p50_ms": float(np.percentile(x, 50)), "p99_ms": float(np.percentile(x, 99)),
                         "max_ms": float(x.max())}
-            stats = {**summary(lag), "blocks": int(lag.size), "block_ms": self.block_steps * DT_NS / 1e6,
+            block_s = self.block_steps * DT_NS / NS
+            stats = {**summary(lag), "blocks": int(lag.size), "block_ms": block_s * 1e3,
+                     # when the worst block ended [s of simulation time] (the first paced block ends at 2 blocks)
+                     "max_at_s": round((int(np.argmax(lag)) + 2) * block_s, 6),
                      "behind": summary(behind), "ahead": summary(ahead),
                      # a profile of the lag: every 0.5 s of simulation time
                      "profile_ms": lag[:: max(1, int(round(0.5e9 / (self.block_steps * DT_NS))))].round(3).tolist()}
