@@ -182,15 +182,19 @@ class Child:
             return ""
         return "\n".join(text[-lines:])
 
-    def stop(self, grace_s=STOP_GRACE_S):
-        """SIGINT, then SIGKILL after ``grace_s``; returns the exit code."""
+    def interrupt(self):
+        """SIGINT if still running (the node closes its files and exits)."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(grace_s)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+
+    def stop(self, deadline):
+        """:meth:`interrupt`, wait until ``deadline`` (monotonic [s]), then SIGKILL; returns the exit code."""
+        self.interrupt()
+        try:
+            self.proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
         self._log.close()
         return self.proc.returncode
 
@@ -251,10 +255,13 @@ def run(args) -> int:
         interrupted = True
     finally:
         # Nodes without an end of their own (or all, on failure/interrupt): SIGINT, deadline, kill.
-        order = ["simulator", "trajectory", "comfort", "recorder"]
-        for name in order:
-            if name in children:
-                children[name].stop()
+        # All at once (each node shuts down in parallel), then one shared deadline.
+        order = [children[n] for n in ("simulator", "trajectory", "comfort", "recorder") if n in children]
+        for child in order:
+            child.interrupt()
+        deadline = time.monotonic() + STOP_GRACE_S
+        for child in order:
+            child.stop(deadline)
     wall = time.monotonic() - wall0
     if interrupted:
         print(f"crane-twin run: interrupted after {wall:.1f} s; the recorder closed {out / 'run.mcap'}",

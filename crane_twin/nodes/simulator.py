@@ -14,17 +14,19 @@ Flow control (:mod:`crane_twin.nodes.flow`): the node never runs more than
 ``flow_window_s`` of simulation time ahead of the slowest consumer named in
 ``consumers``, and finishes once all have acknowledged the end.
 
-Real time: a pacing thread sleeps until each block falls due (its start
-time on the wall clock since the start, as a real-time Gazebo steps and
-then waits), takes the consumers' acknowledgements and integrates and
-publishes the block. Simulation time then leads the wall clock by up to one
-block right after a publication and trails it by the time one block takes
-just before the next; the lag statistics record both extremes. Why a thread and not a timer: every
-wake-up of rclpy's executor costs ~0.3 ms of CPU, so a 1 ms timer alone took
-almost a third of a core, and the executor's own latency set the lag; a
-sleeping thread wakes within ~0.1 ms at almost no cost. The executor keeps
-the setpoint subscription, the parameter services and the watchdog; a lock
-keeps the setpoint replacement and the integration apart.
+Stepping: a thread of its own integrates and publishes block after block,
+taking the consumers' acknowledgements (polled) before each; as fast as
+possible the next block follows at once while they allow it, in real time
+when the wall clock reaches its start (as a real-time Gazebo steps and then
+waits). Simulation time then leads the wall clock by up to one block right
+after a publication and trails it by the time one block takes just before
+the next; the lag statistics record both extremes. Why a thread and not
+executor callbacks: every wake-up of rclpy's executor costs ~0.5 ms of CPU
+here, so a 1 ms timer alone took a third of a core, and a callback per
+acknowledgement (~400 per second) a fifth; a sleeping thread wakes within
+~0.1 ms at almost no cost. The executor keeps the setpoint subscription,
+the parameter services and the watchdog; a lock keeps the setpoint
+replacement and the integration apart.
 """
 from __future__ import annotations
 
@@ -72,7 +74,8 @@ IMU_FRAME = {loc: f"crane/{loc}" for loc in ("seat_mount", "seat", "backrest", "
 
 FAST_FLOW_WINDOW_S = 0.05
 REAL_TIME_FLOW_WINDOW_S = 1.0
-REAL_TIME_POLL_S = 0.001
+#: How soon a step blocked by flow control looks again [s of wall time].
+RETRY_S = 0.001
 #: RK4 steps per block in real time: simulation time leads the wall clock by
 #: up to one block after a publication, so 2 ms keeps |sim - wall| well
 #: inside 5 ms; a shorter block costs more CPU per simulated second.
@@ -162,7 +165,7 @@ class SimulatorNode(Node):
         self.create_subscription(JointTrajectory, "/crane/drive_setpoints", self._on_setpoints, SETPOINT_QOS)
         self.add_post_set_parameters_callback(self._after_set)
 
-        self.gate = ProgressGate(self, self.consumers, on_progress=self._kick, polled=self.real_time)
+        self.gate = ProgressGate(self, self.consumers, polled=True)
         self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
         self._work = self.create_guard_condition(self._step)
         self._watchdog = self.create_timer(WATCHDOG_S, self._watch, clock=self._wall)
@@ -226,8 +229,7 @@ class SimulatorNode(Node):
         now = time.monotonic()
         self._raise_pacer_error()
         if self.state == "waiting":
-            if self.real_time:
-                self.gate.poll()
+            self.gate.poll()
             ready = (self.have_setpoints or not self.wait_for_setpoints) and self._consumers_matched()
             if ready:
                 self._start()
@@ -250,67 +252,64 @@ class SimulatorNode(Node):
 
     def _start(self):
         self.state = "running"
-        self._t0 = time.monotonic_ns()
         self.get_logger().info("consumers matched, integrating")
+        # The first block carries one-time costs (first calls into the compiled
+        # kernel and the filters, the consumers' first messages); the wall
+        # clock is anchored after it, so pacing starts warm.
+        with self._lock:
+            self._t0 = time.monotonic_ns()
+            self._one_block()
+        # A full garbage collection over everything the imports made (numba,
+        # scipy, rclpy) stops every thread for ~50-100 ms; done once now and
+        # frozen out of later collections, it never comes due mid-run.
+        gc.collect()
+        gc.freeze()
         if self.real_time:
-            # The first block carries one-time costs (first calls into the
-            # compiled kernel and the filters, the consumers' first messages);
-            # the wall clock is anchored after it, so pacing starts warm.
-            with self._lock:
-                self._one_block()
             # A thread waiting for the GIL asks for it after the switch interval
             # (5 ms by default); the pacing thread must not wait that long
             # behind the executor's Python code.
             sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-            # A full garbage collection over everything the imports made (numba,
-            # scipy, rclpy) stops every thread for ~50-100 ms; done once now
-            # and frozen out of later collections, it never comes due mid-run.
-            gc.collect()
-            gc.freeze()
             self._t0 = time.monotonic_ns() - self.stream.time_ns
             self.lags_ns.clear()
             self.leads_ns.clear()
-            self._pacer = threading.Thread(target=self._pace, name="crane_twin pacer", daemon=True)
-            self._pacer.start()
-        else:
-            self._work.trigger()
-
-    def _kick(self):
-        if self.state != "waiting" and not self.real_time:
-            self._work.trigger()
+        self._pacer = threading.Thread(target=self._pace, name="crane_twin stepper", daemon=True)
+        self._pacer.start()
 
     # ------------------------------------------------------------ stepping
     def _step(self):
-        """As fast as possible: one block per wake-up of the guard condition (re-triggered)."""
+        """The guard condition's callback: the stepping thread ended or failed (wakes run_node)."""
         self._raise_pacer_error()
-        if self.real_time:
-            return  # the pacing thread steps; this wake-up only lets run_node see the end
-        if self.state == "running":
-            if self._one_block():
-                self._work.trigger()
-        if self.state == "finishing" and self.gate.allows(self.end_ns):
-            self._finish()
 
     def _pace(self):
-        """Real time (thread): each block when its end falls due on the wall clock, then the end."""
-        self._raise_priority()
+        """The stepping thread: block after block, then the end.
+
+        As fast as possible, the next block follows at once while the
+        consumers allow it; in real time, when the wall clock reaches its
+        start. Either way the consumers' acknowledgements are taken here
+        (polled) before each block, and a blocked step looks again after
+        ``RETRY_S``: one short sleep costs ~0.06 ms of CPU, one
+        wake-up of rclpy's executor per acknowledgement ~0.5 ms.
+        """
+        if self.real_time:
+            self._raise_priority()
         try:
             while self.state == "running" and not self._stop.is_set():
-                delay = self._t0 + self.stream.time_ns - time.monotonic_ns()
-                if delay > 0 and self._stop.wait(delay / NS):
-                    return
-                # Late: the next block at once, block by block until caught up.
+                if self.real_time:
+                    delay = self._t0 + self.stream.time_ns - time.monotonic_ns()
+                    if delay > 0 and self._stop.wait(delay / NS):
+                        return
+                # Late (real time): the next block at once, block by block until caught up.
                 self.gate.poll()
                 with self._lock:
                     advanced = self._one_block()
                 if not advanced and self.state == "running":
-                    self._stop.wait(REAL_TIME_POLL_S)  # a consumer is behind: look again shortly
+                    self._stop.wait(RETRY_S)  # a consumer is behind: look again shortly
             while self.state == "finishing" and not self._stop.is_set():
                 self.gate.poll()
                 if self.gate.allows(self.end_ns):
                     self._finish()
                     break
-                self._stop.wait(REAL_TIME_POLL_S)
+                self._stop.wait(RETRY_S)
         except BaseException as error:  # handed to the executor's thread, which reports it
             self._pacer_error = error
         if not self._stop.is_set():
