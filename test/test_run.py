@@ -8,6 +8,7 @@ leaves a valid bag; a failing node fails the run with its message.
 import json
 import os
 import signal
+import shutil
 import subprocess
 import sys
 import time
@@ -203,6 +204,24 @@ def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
     # its start, so simulation time leads by at most one block (2 ms), never more.
     assert lag["block_ms"] == 2.0 and lag["ahead"]["max_ms"] <= lag["block_ms"]
     assert stats["wall_s"] >= 1.5 - lag["block_ms"] / 1e3
+
+
+@pytest.mark.skipif(shutil.which("setpriv") is None, reason="needs util-linux setpriv to drop CAP_SYS_NICE")
+def test_real_time_without_the_right_to_sched_fifo_warns_and_paces_anyway(tmp_path):
+    """Where SCHED_FIFO is refused (no CAP_SYS_NICE, no rtprio limit) the simulator says so
+    in one warning naming the parameter and the remedy, and paces with normal scheduling."""
+    lag_file = tmp_path / "lag.json"
+    argv = ["setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice",
+            sys.executable, "-m", "crane_twin.nodes.simulator", "--ros-args", "-p", "real_time:=true",
+            "-p", "consumers:=['']", "-p", "wait_for_setpoints:=false", "-p", "duration_s:=0.3",
+            "-p", f"lag_file:={lag_file}"]
+    result = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=dict(os.environ))
+    assert result.returncode == 0, result.stderr[-3000:]
+    log = result.stdout + result.stderr
+    assert "real_time_priority 50 refused" in log and "CAP_SYS_NICE" in log
+    assert "SCHED_FIFO priority 50" not in log
+    lag = json.loads(lag_file.read_text())["lag"]
+    assert lag["blocks"] == 149 and lag["ahead"]["max_ms"] <= lag["block_ms"]
 
 
 def test_recorder_discovers_foreign_topics_with_their_qos(tmp_path):
