@@ -169,8 +169,8 @@ class SimulatorNode(Node):
         self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
         self._work = self.create_guard_condition(self._step)
         self._watchdog = self.create_timer(WATCHDOG_S, self._watch, clock=self._wall)
-        self._pacer = None
-        self._pacer_error = None
+        self._stepper = None
+        self._stepper_error = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self.state = "waiting"
@@ -227,7 +227,7 @@ class SimulatorNode(Node):
 
     def _watch(self):
         now = time.monotonic()
-        self._raise_pacer_error()
+        self._raise_stepper_error()
         if self.state == "waiting":
             self.gate.poll()
             ready = (self.have_setpoints or not self.wait_for_setpoints) and self._consumers_matched()
@@ -272,15 +272,15 @@ class SimulatorNode(Node):
             self._t0 = time.monotonic_ns() - self.stream.time_ns
             self.lags_ns.clear()
             self.leads_ns.clear()
-        self._pacer = threading.Thread(target=self._pace, name="crane_twin stepper", daemon=True)
-        self._pacer.start()
+        self._stepper = threading.Thread(target=self._step_loop, name="crane_twin stepper", daemon=True)
+        self._stepper.start()
 
     # ------------------------------------------------------------ stepping
     def _step(self):
         """The guard condition's callback: the stepping thread ended or failed (wakes run_node)."""
-        self._raise_pacer_error()
+        self._raise_stepper_error()
 
-    def _pace(self):
+    def _step_loop(self):
         """The stepping thread: block after block, then the end.
 
         As fast as possible, the next block follows at once while the
@@ -311,7 +311,7 @@ class SimulatorNode(Node):
                     break
                 self._stop.wait(RETRY_S)
         except BaseException as error:  # handed to the executor's thread, which reports it
-            self._pacer_error = error
+            self._stepper_error = error
         if not self._stop.is_set():
             self._work.trigger()  # wake the executor: the run ended or failed
 
@@ -327,16 +327,16 @@ class SimulatorNode(Node):
                                       "pacing with normal scheduling (grant CAP_SYS_NICE or an rtprio "
                                       "limit, see docs/ros.md)")
 
-    def _raise_pacer_error(self):
-        if self._pacer_error is not None:
-            error, self._pacer_error = self._pacer_error, None
+    def _raise_stepper_error(self):
+        if self._stepper_error is not None:
+            error, self._stepper_error = self._stepper_error, None
             raise error
 
     def shutdown(self):
-        """Stop the pacing thread before the node's entities go (SIGINT, an error, the end)."""
+        """Stop the stepping thread before the node's entities go (SIGINT, an error, the end)."""
         self._stop.set()
-        if self._pacer is not None:
-            self._pacer.join(timeout=2.0)
+        if self._stepper is not None:
+            self._stepper.join(timeout=2.0)
 
     def _one_block(self) -> bool:
         """Integrate and publish one block if the consumers allow; False if blocked or done."""
