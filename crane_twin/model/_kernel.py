@@ -493,6 +493,7 @@ def make_work():
         np.empty((9, NQ)),  # 35 RK4 stage buffers q2 qd2 q3 qd3 q4 qd4 a2 a3 a4
         np.empty((4, 7)),  # 36 normal loads of the four stages
         np.empty((2, 7)),  # 37 drive setpoint and rate per crane joint
+        np.empty((3, 7)),  # 38 friction loop cache per joint: bristle scale, coefficient μ, z at the stage
     )
 
 
@@ -707,6 +708,14 @@ def dynamics(q, qd, z0, tau, qdr, qddr, bodies, lengths, bsup, ssup, drv, fric, 
     change = 0.0
     xnew = w[29]
     tf_prev = w[30]
+    # In the coefficient reading the normal load enters μ only through the
+    # bristle scale (g does not depend on it): while a joint's scale stays the
+    # same between passes, so do z, ż and μ (the same operations on the same
+    # numbers), and a pass only needs t_f = μ N. The cache holds the scale
+    # of the last lugre_core call (-1: none yet in this evaluation).
+    fcache = w[38]
+    for i in range(7):
+        fcache[0, i] = -1.0
     while True:
         if any_friction:
             _reactions(qdd, w)
@@ -714,10 +723,18 @@ def dynamics(q, qd, z0, tau, qdr, qddr, bodies, lengths, bsup, ssup, drv, fric, 
                 tf_prev[i] = tf[i]
                 if fric[i, 0] > 0.0:
                     nload[i] = normal_load(i, Wr, Rf, pf, fric)
-                    gi = gst[i] * nload[i] if reading == 1 else gst[i]
                     sc = bristle_scale(fric[i], nload[i], reading)
-                    tf[i], mu[i], zst[i], _ = lugre_core(qd[6 + i], z0[i], tau, gi, nload[i], fric[i, 1] * sc,
-                                                         fric[i, 2] * sc, fric[i, 3], reading)
+                    if reading == 0 and sc == fcache[0, i]:
+                        mu[i] = fcache[1, i]
+                        zst[i] = fcache[2, i]
+                        tf[i] = mu[i] * nload[i]
+                    else:
+                        gi = gst[i] * nload[i] if reading == 1 else gst[i]
+                        tf[i], mu[i], zst[i], _ = lugre_core(qd[6 + i], z0[i], tau, gi, nload[i], fric[i, 1] * sc,
+                                                             fric[i, 2] * sc, fric[i, 3], reading)
+                        fcache[0, i] = sc
+                        fcache[1, i] = mu[i]
+                        fcache[2, i] = zst[i]
         for k in range(NC):
             rhs[k] = -bias[k]
         for i in range(7):
