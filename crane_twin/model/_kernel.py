@@ -129,7 +129,7 @@ def _set_revolute_rows(S, row, u0, u1, u2, p):
     S[row, 5] = p[0] * u1 - p[1] * u0
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def motion_axes(q, Rf, pf, Sc, Ss):
     """Motion subspace columns (world Plücker) of the 13 chain joints and 6 seat joints."""
     _floating_axes(q[3], Rf[0], pf[0], Sc)
@@ -150,12 +150,22 @@ def motion_axes(q, Rf, pf, Sc, Ss):
 
 @njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def spatial_inertia(body, R, p, I6):
-    """World spatial inertia (6x6, about the world origin) of a body row of ``bodies``."""
+    """World spatial inertia about the world origin of a body row of ``bodies``, compact.
+
+    The 6x6 matrix [[Ī, m [c x]], [m [c x]^T, m 1]] has only 10 distinct
+    numbers; I6 (13,) receives m [kg], h = m c [kg·m] (c the world CoM) and
+    Ī [kg·m²] (3x3 row-major, about the world origin, symmetric). Products
+    with it take 24 multiplications instead of 36 (:func:`_inertia_times`).
+    """
     m = body[0]
     c0 = p[0] + R[0, 0] * body[1] + R[0, 1] * body[2] + R[0, 2] * body[3]
     c1 = p[1] + R[1, 0] * body[1] + R[1, 1] * body[2] + R[1, 2] * body[3]
     c2 = p[2] + R[2, 0] * body[1] + R[2, 1] * body[2] + R[2, 2] * body[3]
-    # Rotational inertia about the CoM in world axes, R Ic R^T, written into the top-left block.
+    I6[0] = m
+    I6[1] = m * c0
+    I6[2] = m * c1
+    I6[3] = m * c2
+    # Rotational inertia about the CoM in world axes, R Ic R^T, into Ī.
     for i in range(3):
         for j in range(i, 3):
             acc = 0.0
@@ -163,35 +173,35 @@ def spatial_inertia(body, R, p, I6):
                 rik = R[i, k]
                 for l in range(3):
                     acc += rik * body[4 + 3 * k + l] * R[j, l]
-            I6[i, j] = acc
-            I6[j, i] = acc
+            I6[4 + 3 * i + j] = acc
+            I6[4 + 3 * j + i] = acc
     cc = c0 * c0 + c1 * c1 + c2 * c2
     # parallel-axis term m (|c|^2 1 - c c^T)
-    I6[0, 0] += m * (cc - c0 * c0)
-    I6[1, 1] += m * (cc - c1 * c1)
-    I6[2, 2] += m * (cc - c2 * c2)
-    I6[0, 1] -= m * c0 * c1
-    I6[1, 0] -= m * c0 * c1
-    I6[0, 2] -= m * c0 * c2
-    I6[2, 0] -= m * c0 * c2
-    I6[1, 2] -= m * c1 * c2
-    I6[2, 1] -= m * c1 * c2
-    for i in range(3):
-        for j in range(3):
-            I6[3 + i, 3 + j] = m if i == j else 0.0
-    # m [c x] top right, its transpose bottom left
-    I6[0, 3] = 0.0
-    I6[0, 4] = -m * c2
-    I6[0, 5] = m * c1
-    I6[1, 3] = m * c2
-    I6[1, 4] = 0.0
-    I6[1, 5] = -m * c0
-    I6[2, 3] = -m * c1
-    I6[2, 4] = m * c0
-    I6[2, 5] = 0.0
-    for i in range(3):
-        for j in range(3):
-            I6[3 + i, j] = I6[j, 3 + i]
+    I6[4] += m * (cc - c0 * c0)
+    I6[8] += m * (cc - c1 * c1)
+    I6[12] += m * (cc - c2 * c2)
+    I6[5] -= m * c0 * c1
+    I6[7] -= m * c0 * c1
+    I6[6] -= m * c0 * c2
+    I6[10] -= m * c0 * c2
+    I6[9] -= m * c1 * c2
+    I6[11] -= m * c1 * c2
+
+
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
+def _inertia_times(I, x0, x1, x2, x3, x4, x5):
+    """Spatial inertia (compact, :func:`spatial_inertia`) times the motion vector (ω, v).
+
+    Returns (Ī ω + h x v, m v - h x ω), the 6x6 product written out.
+    """
+    m, h0, h1, h2 = I[0], I[1], I[2], I[3]
+    n0 = I[4] * x0 + I[5] * x1 + I[6] * x2 + (h1 * x5 - h2 * x4)
+    n1 = I[7] * x0 + I[8] * x1 + I[9] * x2 + (h2 * x3 - h0 * x5)
+    n2 = I[10] * x0 + I[11] * x1 + I[12] * x2 + (h0 * x4 - h1 * x3)
+    f0 = m * x3 - (h1 * x2 - h2 * x1)
+    f1 = m * x4 - (h2 * x0 - h0 * x2)
+    f2 = m * x5 - (h0 * x1 - h1 * x0)
+    return n0, n1, n2, f0, f1, f2
 
 
 @njit(cache=True, error_model="numpy", inline="always", _nrt=False)
@@ -412,7 +422,7 @@ def normal_load(i, Wr, Rf, pf, fric):
 
 
 # ---------------------------------------------------------------- linear algebra
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def cholesky(A, L, dinv, n):
     """Lower Cholesky factor L of the leading n x n block of A and the
     reciprocals of its diagonal ``dinv`` (multiplications are cheaper than
@@ -435,7 +445,7 @@ def cholesky(A, L, dinv, n):
     return True
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def cho_solve(L, dinv, b, x, n):
     """Solve L L^T x = b with the factor of :func:`cholesky`."""
     for i in range(n):
@@ -463,7 +473,7 @@ def make_work():
         np.empty((NS, 6)),  # 5 Vs
         np.empty((NC, 6)),  # 6 Ac (bias acceleration, gravity included)
         np.empty((NS, 6)),  # 7 As
-        np.zeros((9, 6, 6)),  # 8 I6: rows 0..7 chain bodies 5..12, row 8 seat
+        np.zeros((9, 13)),  # 8 spatial inertias (compact: m, h, Ī): rows 0..7 chain bodies 5..12, row 8 seat
         np.empty((NC, 6)),  # 9 Fc (RNEA transmitted wrench, q̈ = 0)
         np.empty((NS, 6)),  # 10 Fs
         np.empty((NC, NC)),  # 11 M chain
@@ -479,7 +489,7 @@ def make_work():
         np.empty(7),  # 21 z at stage
         np.empty(NQ),  # 22 rhs
         np.empty(3),  # 23 potential energy parts (gravity, springs, drives)
-        np.empty((NC, 6, 6)),  # 24 composite inertia
+        np.empty((NC, 13)),  # 24 composite inertia (compact, as 8)
         np.empty((3, 6)),  # 25 external wrenches base, column, seat
         np.empty(7),  # 26 drive torque
         np.empty(2),  # 27 loop stats: iterations, last relative change
@@ -516,28 +526,11 @@ def _crm_acc(V, S, j, qdj, A, g):
 
 @njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def _body_force(I6, b, V, A, j, F):
-    """F[j] = I A[j] + V[j] x* (I V[j]) for spatial inertia I6[b]."""
-    i0 = i1 = i2 = i3 = i4 = i5 = 0.0
-    for a in range(6):
-        s = 0.0
-        t = 0.0
-        for c in range(6):
-            s += I6[b, a, c] * V[j, c]
-            t += I6[b, a, c] * A[j, c]
-        F[j, a] = t
-        if a == 0:
-            i0 = s
-        elif a == 1:
-            i1 = s
-        elif a == 2:
-            i2 = s
-        elif a == 3:
-            i3 = s
-        elif a == 4:
-            i4 = s
-        else:
-            i5 = s
+    """F[j] = I A[j] + V[j] x* (I V[j]) for spatial inertia I6[b] (compact)."""
     w0, w1, w2, v0, v1, v2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
+    i0, i1, i2, i3, i4, i5 = _inertia_times(I6[b], w0, w1, w2, v0, v1, v2)
+    F[j, 0], F[j, 1], F[j, 2], F[j, 3], F[j, 4], F[j, 5] = _inertia_times(I6[b], A[j, 0], A[j, 1], A[j, 2], A[j, 3],
+                                                                          A[j, 4], A[j, 5])
     F[j, 0] += w1 * i2 - w2 * i1 + v1 * i5 - v2 * i4
     F[j, 1] += w2 * i0 - w0 * i2 + v2 * i3 - v0 * i5
     F[j, 2] += w0 * i1 - w1 * i0 + v0 * i4 - v1 * i3
@@ -599,26 +592,29 @@ def _kinematics_and_bias(q, qd, bodies, lengths, bsup, ssup, g, w):
         bias[13 + j] = s
     # CRBA (chain): composite inertias, M_ij = S_i . Ic_j S_j for i <= j; the
     # virtual base joints 0..4 carry the composite of the base (chain body 5).
-    for a in range(6):
-        for b in range(6):
-            Icomp[NC - 1, a, b] = I6[7, a, b]
+    for a in range(13):
+        Icomp[NC - 1, a] = I6[7, a]
     for j in range(NC - 2, 4, -1):
-        for a in range(6):
-            for b in range(6):
-                Icomp[j, a, b] = Icomp[j + 1, a, b] + I6[j - 5, a, b]
+        for a in range(13):
+            Icomp[j, a] = Icomp[j + 1, a] + I6[j - 5, a]
     F = w[28]
     for j in range(NC):
         jj = j if j >= 5 else 5
+        Ij = Icomp[jj]
         if j < 3 or j == 9:
-            # prismatic (base x, y, z, telescope): the motion column has no angular part
-            for a in range(6):
-                F[a] = Icomp[jj, a, 3] * Sc[j, 3] + Icomp[jj, a, 4] * Sc[j, 4] + Icomp[jj, a, 5] * Sc[j, 5]
+            # prismatic (base x, y, z, telescope): the motion column has no angular part,
+            # I (0, v) = (h x v, m v)
+            x3, x4, x5 = Sc[j, 3], Sc[j, 4], Sc[j, 5]
+            h0, h1, h2 = Ij[1], Ij[2], Ij[3]
+            F[0] = h1 * x5 - h2 * x4
+            F[1] = h2 * x3 - h0 * x5
+            F[2] = h0 * x4 - h1 * x3
+            F[3] = Ij[0] * x3
+            F[4] = Ij[0] * x4
+            F[5] = Ij[0] * x5
         else:
-            for a in range(6):
-                s = 0.0
-                for b in range(6):
-                    s += Icomp[jj, a, b] * Sc[j, b]
-                F[a] = s
+            F[0], F[1], F[2], F[3], F[4], F[5] = _inertia_times(Ij, Sc[j, 0], Sc[j, 1], Sc[j, 2], Sc[j, 3], Sc[j, 4],
+                                                                Sc[j, 5])
         for i in range(j + 1):
             if i < 3:
                 s = F[3 + i]  # S_i = (0, e_i)
@@ -631,11 +627,8 @@ def _kinematics_and_bias(q, qd, bodies, lengths, bsup, ssup, g, w):
             M[i, j] = s
             M[j, i] = s
     for j in range(NS):
-        for a in range(6):
-            s = 0.0
-            for b in range(6):
-                s += I6[8, a, b] * Ss[j, b]
-            F[a] = s
+        F[0], F[1], F[2], F[3], F[4], F[5] = _inertia_times(I6[8], Ss[j, 0], Ss[j, 1], Ss[j, 2], Ss[j, 3], Ss[j, 4],
+                                                            Ss[j, 5])
         for i in range(j + 1):
             s = 0.0
             for a in range(6):
@@ -657,12 +650,13 @@ def _reactions(qdd, w):
         acc[a] = 0.0
     # only the crane joints' reactions are used (friction, outputs)
     for j in range(NC - 1, 5, -1):
-        b = j - 5
-        for a in range(6):
-            s = 0.0
-            for c in range(6):
-                s += I6[b, a, c] * dA[j, c]
-            acc[a] += s
+        t0, t1, t2, t3, t4, t5 = _inertia_times(I6[j - 5], dA[j, 0], dA[j, 1], dA[j, 2], dA[j, 3], dA[j, 4], dA[j, 5])
+        acc[0] += t0
+        acc[1] += t1
+        acc[2] += t2
+        acc[3] += t3
+        acc[4] += t4
+        acc[5] += t5
         for a in range(6):
             Wr[j, a] = Fc[j, a] + acc[a]
 
@@ -775,11 +769,8 @@ def energy(q, qd, qdr, bodies, lengths, bsup, ssup, drv, g, w):
     grav = 0.0
     for b in range(9):
         V = Vs[5] if b == 8 else Vc[5 + b]
-        for a in range(6):
-            s = 0.0
-            for c in range(6):
-                s += I6[b, a, c] * V[c]
-            kin += 0.5 * V[a] * s
+        n0, n1, n2, f0, f1, f2 = _inertia_times(I6[b], V[0], V[1], V[2], V[3], V[4], V[5])
+        kin += 0.5 * (V[0] * n0 + V[1] * n1 + V[2] * n2 + V[3] * f0 + V[4] * f1 + V[5] * f2)
         cz = pf[b, 2]
         for k in range(3):
             cz += Rf[b, 2, k] * bodies[b, 1 + k]
