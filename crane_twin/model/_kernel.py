@@ -165,16 +165,26 @@ def spatial_inertia(body, R, p, I6):
     I6[1] = m * c0
     I6[2] = m * c1
     I6[3] = m * c2
-    # Rotational inertia about the CoM in world axes, R Ic R^T, into Ī.
-    for i in range(3):
-        for j in range(i, 3):
-            acc = 0.0
-            for k in range(3):
-                rik = R[i, k]
-                for l in range(3):
-                    acc += rik * body[4 + 3 * k + l] * R[j, l]
-            I6[4 + 3 * i + j] = acc
-            I6[4 + 3 * j + i] = acc
+    # Rotational inertia about the CoM in world axes, R (Ic R^T), into Ī: the
+    # product T = Ic R^T first (27 multiplications), then the upper triangle of R T (18).
+    t00 = body[4] * R[0, 0] + body[5] * R[0, 1] + body[6] * R[0, 2]
+    t01 = body[4] * R[1, 0] + body[5] * R[1, 1] + body[6] * R[1, 2]
+    t02 = body[4] * R[2, 0] + body[5] * R[2, 1] + body[6] * R[2, 2]
+    t10 = body[7] * R[0, 0] + body[8] * R[0, 1] + body[9] * R[0, 2]
+    t11 = body[7] * R[1, 0] + body[8] * R[1, 1] + body[9] * R[1, 2]
+    t12 = body[7] * R[2, 0] + body[8] * R[2, 1] + body[9] * R[2, 2]
+    t20 = body[10] * R[0, 0] + body[11] * R[0, 1] + body[12] * R[0, 2]
+    t21 = body[10] * R[1, 0] + body[11] * R[1, 1] + body[12] * R[1, 2]
+    t22 = body[10] * R[2, 0] + body[11] * R[2, 1] + body[12] * R[2, 2]
+    I6[4] = R[0, 0] * t00 + R[0, 1] * t10 + R[0, 2] * t20
+    I6[5] = R[0, 0] * t01 + R[0, 1] * t11 + R[0, 2] * t21
+    I6[6] = R[0, 0] * t02 + R[0, 1] * t12 + R[0, 2] * t22
+    I6[8] = R[1, 0] * t01 + R[1, 1] * t11 + R[1, 2] * t21
+    I6[9] = R[1, 0] * t02 + R[1, 1] * t12 + R[1, 2] * t22
+    I6[12] = R[2, 0] * t02 + R[2, 1] * t12 + R[2, 2] * t22
+    I6[7] = I6[5]
+    I6[10] = I6[6]
+    I6[11] = I6[9]
     cc = c0 * c0 + c1 * c1 + c2 * c2
     # parallel-axis term m (|c|^2 1 - c c^T)
     I6[4] += m * (cc - c0 * c0)
@@ -460,6 +470,42 @@ def cho_solve(L, dinv, b, x, n):
         x[i] = s * dinv[i]
 
 
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
+def forward_head(L, dinv, b, y, part, m, n):
+    """Forward substitution L y = b of the first m rows, and part[i] = sum_{k<m} L[i,k] y[k] for m <= i < n.
+
+    For repeated solves whose right-hand side changes only in rows >= m
+    (:func:`cho_solve_tail`): the head of y and these partial sums stay the same.
+    """
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s * dinv[i]
+    for i in range(m, n):
+        s = 0.0
+        for k in range(m):
+            s += L[i, k] * y[k]
+        part[i] = s
+
+
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
+def cho_solve_tail(L, dinv, b, yhead, part, x, m, n):
+    """:func:`cho_solve` when rows < m of b are those given to :func:`forward_head` (yhead, part)."""
+    for i in range(m):
+        x[i] = yhead[i]
+    for i in range(m, n):
+        s = b[i] - part[i]
+        for k in range(m, i):
+            s -= L[i, k] * x[k]
+        x[i] = s * dinv[i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s * dinv[i]
+
+
 # ---------------------------------------------------------------- dynamics
 @njit(cache=True, error_model="numpy")
 def make_work():
@@ -504,6 +550,7 @@ def make_work():
         np.empty((4, 7)),  # 36 normal loads of the four stages
         np.empty((2, 7)),  # 37 drive setpoint and rate per crane joint
         np.empty((3, 7)),  # 38 friction loop cache per joint: bristle scale, coefficient μ, z at the stage
+        np.empty((2, NC)),  # 39 chain solve: forward solution of the base rows, partial sums of the crane rows
     )
 
 
@@ -701,6 +748,13 @@ def dynamics(q, qd, z0, tau, qdr, qddr, bodies, lengths, bsup, ssup, drv, fric, 
     it = 0
     change = 0.0
     xnew = w[29]
+    # Only the crane rows (6..12) of the right-hand side change between the
+    # passes (drive and friction torques): the forward substitution of the
+    # base rows 0..5 and their share of the crane rows are done once.
+    for k in range(NC):
+        rhs[k] = -bias[k]
+    fh = w[39]
+    forward_head(L, w[31], rhs, fh[0], fh[1], 6, NC)
     tf_prev = w[30]
     # In the coefficient reading the normal load enters μ only through the
     # bristle scale (g does not depend on it): while a joint's scale stays the
@@ -733,7 +787,7 @@ def dynamics(q, qd, z0, tau, qdr, qddr, bodies, lengths, bsup, ssup, drv, fric, 
             rhs[k] = -bias[k]
         for i in range(7):
             rhs[6 + i] += tdrv[i] - tf[i]
-        cho_solve(L, w[31], rhs, xnew, NC)
+        cho_solve_tail(L, w[31], rhs, fh[0], fh[1], xnew, 6, NC)
         for k in range(NC):
             qdd[k] = xnew[k]
         if not any_friction:
@@ -877,8 +931,21 @@ def outputs(qdd, pts, g, w, o_drv, o_rf, o_rm, o_acc, o_angvel, o_quat):
         acc2 = A[5] + A[0] * P[1] - A[1] * P[0] + V[0] * vP[1] - V[1] * vP[0] - g
         for a in range(3):
             o_acc[k, a] = R[0, a] * acc0 + R[1, a] * acc1 + R[2, a] * acc2
-            o_angvel[k, a] = R[0, a] * V[0] + R[1, a] * V[1] + R[2, a] * V[2]
-        quaternion(R, o_quat[k])
+        # angular velocity and orientation belong to the carrier: computed once per carrier
+        first = k
+        for kk in range(k):
+            if int(pts[kk, 0]) == carrier:
+                first = kk
+                break
+        if first < k:
+            for a in range(3):
+                o_angvel[k, a] = o_angvel[first, a]
+            for a in range(4):
+                o_quat[k, a] = o_quat[first, a]
+        else:
+            for a in range(3):
+                o_angvel[k, a] = R[0, a] * V[0] + R[1, a] * V[1] + R[2, a] * V[2]
+            quaternion(R, o_quat[k])
 
 
 # ---------------------------------------------------------------- stepping
