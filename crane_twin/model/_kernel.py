@@ -352,7 +352,12 @@ def bristle_scale(prm, nload, reading):
 def stribeck(v, mk, ms, vs):
     """g(v) = μk + (μs - μk) exp(-(v/v_S)^2)."""
     x = v / vs
-    return mk + (ms - mk) * np.exp(-x * x)
+    xx = x * x
+    if xx > 746.0:
+        # exp(-746) is below half the smallest subnormal, i.e. exactly 0.0: the
+        # same number without the call (sliding joints, |v| > 27 v_S, mostly)
+        return mk + (ms - mk) * 0.0
+    return mk + (ms - mk) * np.exp(-xx)
 
 
 @njit(cache=True, error_model="numpy", inline="always", _nrt=False)
@@ -368,7 +373,9 @@ def lugre_core(v, z0, tau, g, nload, s0, s1, s2, reading):
     else:
         lam = s0 * abs(v) / g
         zss = g / s0 if v > 0.0 else -g / s0
-        z = zss + (z0 - zss) * np.exp(-lam * tau)
+        # at tau = 0 (the step's final evaluation) exp(-0) is exactly 1: skip the call
+        decay = 1.0 if tau == 0.0 and lam < np.inf else np.exp(-lam * tau)
+        z = zss + (z0 - zss) * decay
         zd = v - lam * z
     val = s0 * z + s1 * zd + s2 * v
     if reading == 1:
