@@ -92,7 +92,8 @@ def main():
         print(f"--real-time {args.real_time_duration:g} s, {label}: whole command {rt_wall:.2f} s wall, "
               f"integration {rt_stats['wall_s']:.2f} s; |sim - wall| p50 {lag['p50_ms']:.3f} ms, "
               f"p99 {lag['p99_ms']:.3f} ms, max {lag['max_ms']:.3f} ms over {lag['blocks']} blocks of "
-              f"{lag['block_ms']:g} ms (behind before a publication p99 {lag['behind']['p99_ms']:.3f} ms; "
+              f"{lag['block_ms']:g} ms, {lag['blocks_over_5ms']} beyond 5 ms "
+              f"(behind before a publication p99 {lag['behind']['p99_ms']:.3f} ms; "
               f"ahead after it max {lag['ahead']['max_ms']:.3f} ms)")
 
 if __name__ == "__main__":

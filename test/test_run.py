@@ -203,6 +203,7 @@ def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
     # Paced as a real-time Gazebo: a block is integrated once the wall clock reaches
     # its start, so simulation time leads by at most one block (2 ms), never more.
     assert lag["block_ms"] == 2.0 and lag["ahead"]["max_ms"] <= lag["block_ms"]
+    assert 0 <= lag["blocks_over_5ms"] <= lag["blocks"]
     assert stats["wall_s"] >= 1.5 - lag["block_ms"] / 1e3
 
 

@@ -400,6 +400,8 @@ class SimulatorNode(Node):
                      # when the worst block ended [s of simulation time] (the first paced block ends at 2 blocks)
                      "max_at_s": round((int(np.argmax(lag)) + 2) * block_s, 6),
                      "behind": summary(behind), "ahead": summary(ahead),
+                     # blocks whose |sim - wall| went past 5 ms (the twin's real-time target)
+                     "blocks_over_5ms": int(np.count_nonzero(lag > 5.0)),
                      # a profile of the lag: every 0.5 s of simulation time
                      "profile_ms": lag[:: max(1, int(round(0.5e9 / (self.block_steps * DT_NS))))].round(3).tolist()}
             msg += (f"; real-time lag |sim - wall| p50 {stats['p50_ms']:.3f} ms, p99 {stats['p99_ms']:.3f} ms, "
