@@ -463,18 +463,30 @@ def cholesky(A, L, dinv, n):
 
 
 @njit(cache=True, error_model="numpy", inline="always", _nrt=False)
-def cho_solve(L, dinv, b, x, n):
-    """Solve L L^T x = b with the factor of :func:`cholesky`."""
+def _forward_substitute(L, dinv, b, y, n):
+    """L y = b for the first n rows (L and ``dinv`` from :func:`cholesky`)."""
     for i in range(n):
         s = b[i]
         for k in range(i):
-            s -= L[i, k] * x[k]
-        x[i] = s * dinv[i]
+            s -= L[i, k] * y[k]
+        y[i] = s * dinv[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
+def _back_substitute(L, dinv, x, n):
+    """L^T x = y in place (x holds y on entry)."""
     for i in range(n - 1, -1, -1):
         s = x[i]
         for k in range(i + 1, n):
             s -= L[k, i] * x[k]
         x[i] = s * dinv[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
+def cho_solve(L, dinv, b, x, n):
+    """Solve L L^T x = b with the factor of :func:`cholesky`."""
+    _forward_substitute(L, dinv, b, x, n)
+    _back_substitute(L, dinv, x, n)
 
 
 @njit(cache=True, error_model="numpy", inline="always", _nrt=False)
@@ -484,11 +496,7 @@ def forward_head(L, dinv, b, y, part, m, n):
     For repeated solves whose right-hand side changes only in rows >= m
     (:func:`cho_solve_tail`): the head of y and these partial sums stay the same.
     """
-    for i in range(m):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s * dinv[i]
+    _forward_substitute(L, dinv, b, y, m)
     for i in range(m, n):
         s = 0.0
         for k in range(m):
@@ -506,11 +514,7 @@ def cho_solve_tail(L, dinv, b, yhead, part, x, m, n):
         for k in range(m, i):
             s -= L[i, k] * x[k]
         x[i] = s * dinv[i]
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * x[k]
-        x[i] = s * dinv[i]
+    _back_substitute(L, dinv, x, n)
 
 
 # ---------------------------------------------------------------- dynamics
