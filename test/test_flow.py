@@ -79,7 +79,7 @@ def test_an_error_in_the_pollers_thread_is_raised_in_the_executors_thread(node):
 
 def test_progress_is_held_back_within_the_interval_and_sent_by_flush(node):
     progress = ProgressPublisher(node, name="flow_test_consumer", min_interval_s=0.3)
-    gate = ProgressGate(node, ["flow_test_consumer"], polled=True)
+    gate = ProgressGate(node, ["flow_test_consumer"])
     progress.publish(5)  # the first goes at once
     _until(lambda: gate.poll() >= 0 and gate.progress["flow_test_consumer"] == 5)
     assert gate.allows(5) and not gate.allows(6)

@@ -145,7 +145,7 @@ class ComfortNode(Node):
         self._poller.every_pass.append(self.progress.flush)
         # Announce (progress 0, which the simulator waits for) only when the
         # outputs reach the consumers, so that no weighted sample is lost.
-        self._gate = ProgressGate(self, self.consumers, polled=True)
+        self._gate = ProgressGate(self, self.consumers)
         self._announcer = self.create_timer(0.02, self._announce,
                                             clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._poller.start()

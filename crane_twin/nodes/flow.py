@@ -33,7 +33,7 @@ from crane_twin.nodes.convert import NS, time_ns
 from crane_twin.nodes.qos import PROGRESS_QOS
 
 __all__ = ["PROGRESS_PREFIX", "progress_topic", "ProgressPublisher", "ProgressGate", "drain", "cdr_stamp_ns",
-           "publishers_matched", "PolledGroup", "Poller"]
+           "publishers_matched", "PolledGroup", "Poller", "NodeThread"]
 
 PROGRESS_PREFIX = "/crane/progress"
 
@@ -132,36 +132,25 @@ class ProgressPublisher:
 class ProgressGate:
     """The simulator's side: the slowest acknowledged progress of the named consumers.
 
+    The subscriptions stay out of the executor (:class:`PolledGroup`); the
+    owner takes the acknowledgements with :meth:`poll`, from any one thread
+    (the simulator's stepping thread does, before each block, and so spares
+    the executor a wake-up per acknowledgement).
+
     Parameters
     ----------
     node : rclpy.node.Node
     consumers : sequence of str
         Node names whose ``/crane/progress/<name>`` must be heard.
-    on_progress : callable(), optional
-        Called after every acknowledgement (e.g. to resume stepping).
-    polled : bool
-        Keep the subscriptions out of the executor (:class:`PolledGroup`);
-        the owner takes the acknowledgements with :meth:`poll`, from any
-        one thread (the real-time simulator's pacing thread does, before
-        each block, and so spares the executor a wake-up per acknowledgement).
     """
 
-    def __init__(self, node, consumers, on_progress=None, polled=False):
+    def __init__(self, node, consumers):
         self.consumers = tuple(consumers)
         self.progress = dict.fromkeys(self.consumers)
-        self._on_progress = on_progress
-        group = PolledGroup() if polled else None
-        self._subs = [node.create_subscription(Clock, progress_topic(c), self._callback(c), PROGRESS_QOS,
-                                               callback_group=group)
-                      for c in self.consumers]
-        self._handlers = [(sub, self._taker(c)) for sub, c in zip(self._subs, self.consumers)]
-
-    def _callback(self, name):
-        def cb(msg):
-            self.progress[name] = time_ns(msg.clock)
-            if self._on_progress is not None:
-                self._on_progress()
-        return cb
+        group = PolledGroup()
+        self._handlers = [(node.create_subscription(Clock, progress_topic(c), _never_called, PROGRESS_QOS,
+                                                    callback_group=group), self._taker(c))
+                          for c in self.consumers]
 
     def _taker(self, name):
         def take(msg, _info):
@@ -169,7 +158,7 @@ class ProgressGate:
         return take
 
     def poll(self) -> int:
-        """Take the queued acknowledgements (``polled=True``); their number."""
+        """Take the queued acknowledgements; their number."""
         return sum(drain(sub, handler) for sub, handler in self._handlers)
 
     @property
@@ -227,6 +216,59 @@ class PolledGroup(CallbackGroup):
         pass
 
 
+class NodeThread:
+    """A node's worker thread whose failure surfaces in the executor's thread.
+
+    ``target()`` runs in the thread. An exception it raises is kept and a
+    guard condition wakes the executor, whose callback (:meth:`raise_error`)
+    raises it there, so the node fails as it would in a callback; the guard
+    also fires when ``target`` returns of its own accord (the run ended),
+    and :meth:`wake` fires it on demand, so that run_node sees ``finished``
+    at once. ``target`` should return soon after :attr:`stop_event` is set.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    target : callable()
+    name : str
+        Thread name.
+    """
+
+    def __init__(self, node, target, name):
+        self.stop_event = threading.Event()
+        self._target = target
+        self._error = None
+        self._wake = node.create_guard_condition(self.raise_error)
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def start(self):
+        self._thread.start()
+
+    def wake(self):
+        """Wake the executor."""
+        self._wake.trigger()
+
+    def raise_error(self):
+        """Raise the thread's exception, if it had one (in the calling, i.e. the executor's, thread)."""
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def stop(self, timeout_s=5.0):
+        """Set :attr:`stop_event` and wait up to ``timeout_s`` for the thread (idempotent)."""
+        self.stop_event.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=timeout_s)
+
+    def _run(self):
+        try:
+            self._target()
+        except BaseException as error:  # raised again in the executor's thread
+            self._error = error
+        if not self.stop_event.is_set():
+            self._wake.trigger()
+
+
 class Poller:
     """Takes the messages of its subscriptions every ``period_s`` of wall time, in batches, in a thread.
 
@@ -266,10 +308,7 @@ class Poller:
         self._after = after
         #: Called after every pass, whether or not it took a message (e.g. ProgressPublisher.flush).
         self.every_pass = []
-        self._error = None
-        self._stop = threading.Event()
-        self._wake = node.create_guard_condition(self._in_executor)
-        self._thread = threading.Thread(target=self._run, name=f"{node.get_name()} poller", daemon=True)
+        self._thread = NodeThread(node, self._run, f"{node.get_name()} poller")
 
     def start(self):
         """Start polling (once the owner is fully built: the handlers may use all of it)."""
@@ -296,26 +335,15 @@ class Poller:
 
     def wake(self):
         """Wake the executor (e.g. the node just finished, so that run_node sees it at once)."""
-        self._wake.trigger()
+        self._thread.wake()
 
     def stop(self):
         """End the thread after its current pass (idempotent)."""
-        self._stop.set()
-        if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(timeout=5.0)
+        self._thread.stop()
 
     def _run(self):
-        try:
-            while not self._stop.wait(self.period_s):
-                self.poll()
-        except BaseException as error:  # raised again in the executor's thread
-            self._error = error
-            self._wake.trigger()
-
-    def _in_executor(self):
-        if self._error is not None:
-            error, self._error = self._error, None
-            raise error
+        while not self._thread.stop_event.wait(self.period_s):
+            self.poll()
 
 
 def _never_called(msg):  # pragma: no cover - the executor never runs a PolledGroup

@@ -50,7 +50,7 @@ from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import CraneTwinError
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.convert import NS, ImuFiller, joint_state_msg, time_msg, trajectory_knots
-from crane_twin.nodes.flow import ProgressGate, publishers_matched
+from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.pipeline import STEP_RATE_HZ, TwinStream
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
@@ -165,13 +165,11 @@ class SimulatorNode(Node):
         self.create_subscription(JointTrajectory, "/crane/drive_setpoints", self._on_setpoints, SETPOINT_QOS)
         self.add_post_set_parameters_callback(self._after_set)
 
-        self.gate = ProgressGate(self, self.consumers, polled=True)
+        self.gate = ProgressGate(self, self.consumers)
         self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
-        self._work = self.create_guard_condition(self._step)
         self._watchdog = self.create_timer(WATCHDOG_S, self._watch, clock=self._wall)
-        self._stepper = None
-        self._stepper_error = None
-        self._stop = threading.Event()
+        self._stepper = NodeThread(self, self._step_loop, "crane_twin stepper")
+        self._stop = self._stepper.stop_event
         self._lock = threading.Lock()
         self.state = "waiting"
         self.have_setpoints = False
@@ -227,7 +225,7 @@ class SimulatorNode(Node):
 
     def _watch(self):
         now = time.monotonic()
-        self._raise_stepper_error()
+        self._stepper.raise_error()
         if self.state == "waiting":
             self.gate.poll()
             ready = (self.have_setpoints or not self.wait_for_setpoints) and self._consumers_matched()
@@ -259,9 +257,10 @@ class SimulatorNode(Node):
         with self._lock:
             self._t0 = time.monotonic_ns()
             self._one_block()
-        # A full garbage collection over everything the imports made (numba,
-        # scipy, rclpy) stops every thread for ~50-100 ms; done once now and
-        # frozen out of later collections, it never comes due mid-run.
+        # run_node froze what start-up allocated; the first block loaded the
+        # remaining compiled functions (kernel, filters), so freeze once more
+        # and no full collection (~50-100 ms with numba, scipy and rclpy
+        # loaded, stopping every thread) comes due mid-run.
         gc.collect()
         gc.freeze()
         if self.real_time:
@@ -272,14 +271,9 @@ class SimulatorNode(Node):
             self._t0 = time.monotonic_ns() - self.stream.time_ns
             self.lags_ns.clear()
             self.leads_ns.clear()
-        self._stepper = threading.Thread(target=self._step_loop, name="crane_twin stepper", daemon=True)
         self._stepper.start()
 
     # ------------------------------------------------------------ stepping
-    def _step(self):
-        """The guard condition's callback: the stepping thread ended or failed (wakes run_node)."""
-        self._raise_stepper_error()
-
     def _step_loop(self):
         """The stepping thread: block after block, then the end.
 
@@ -292,28 +286,23 @@ class SimulatorNode(Node):
         """
         if self.real_time:
             self._raise_priority()
-        try:
-            while self.state == "running" and not self._stop.is_set():
-                if self.real_time:
-                    delay = self._t0 + self.stream.time_ns - time.monotonic_ns()
-                    if delay > 0 and self._stop.wait(delay / NS):
-                        return
-                # Late (real time): the next block at once, block by block until caught up.
-                self.gate.poll()
-                with self._lock:
-                    advanced = self._one_block()
-                if not advanced and self.state == "running":
-                    self._stop.wait(RETRY_S)  # a consumer is behind: look again shortly
-            while self.state == "finishing" and not self._stop.is_set():
-                self.gate.poll()
-                if self.gate.allows(self.end_ns):
-                    self._finish()
-                    break
-                self._stop.wait(RETRY_S)
-        except BaseException as error:  # handed to the executor's thread, which reports it
-            self._stepper_error = error
-        if not self._stop.is_set():
-            self._work.trigger()  # wake the executor: the run ended or failed
+        while self.state == "running" and not self._stop.is_set():
+            if self.real_time:
+                delay = self._t0 + self.stream.time_ns - time.monotonic_ns()
+                if delay > 0 and self._stop.wait(delay / NS):
+                    return
+            # Late (real time): the next block at once, block by block until caught up.
+            self.gate.poll()
+            with self._lock:
+                advanced = self._one_block()
+            if not advanced and self.state == "running":
+                self._stop.wait(RETRY_S)  # a consumer is behind: look again shortly
+        while self.state == "finishing" and not self._stop.is_set():
+            self.gate.poll()
+            if self.gate.allows(self.end_ns):
+                self._finish()
+                break
+            self._stop.wait(RETRY_S)
 
     def _raise_priority(self):
         """SCHED_FIFO for the calling (pacing) thread, if asked for and permitted."""
@@ -327,16 +316,9 @@ class SimulatorNode(Node):
                                       "pacing with normal scheduling (grant CAP_SYS_NICE or an rtprio "
                                       "limit, see docs/ros.md)")
 
-    def _raise_stepper_error(self):
-        if self._stepper_error is not None:
-            error, self._stepper_error = self._stepper_error, None
-            raise error
-
     def shutdown(self):
         """Stop the stepping thread before the node's entities go (SIGINT, an error, the end)."""
-        self._stop.set()
-        if self._stepper is not None:
-            self._stepper.join(timeout=2.0)
+        self._stepper.stop(timeout_s=2.0)
 
     def _one_block(self) -> bool:
         """Integrate and publish one block if the consumers allow; False if blocked or done."""
