@@ -27,6 +27,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/urdf", ["urdf/crane.urdf"]),
     ],
     python_requires=">=3.11",
     install_requires=[
@@ -46,7 +47,8 @@ setup(
             "ros-jazzy-common-interfaces",
             "ros-jazzy-rmw-fastrtps-cpp",
         ],
-        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5"],
+        # pin (Pinocchio) and yourdfpy check the URDF and the dynamics independently (test/test_robot_*.py)
+        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
     },
     zip_safe=True,

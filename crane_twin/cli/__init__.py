@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "analyze": ("crane_twin.cli.analyze", "comfort report of one or more bags"),
     "replay": ("crane_twin.cli.replay", "publish a bag's messages with their timing"),
     "study": ("crane_twin.cli.study", "run the paper's load-case study"),
+    "urdf": ("crane_twin.cli.urdf", "write the crane's URDF for a load case"),
 }
 
 

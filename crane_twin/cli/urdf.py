@@ -1,0 +1,38 @@
+"""Write the crane's URDF for a load case (robot_state_publisher, Foxglove, Pinocchio)."""
+import os
+import sys
+from pathlib import Path
+
+from crane_twin.cases import DEFAULT_CASE, parse_case
+from crane_twin.errors import CraneTwinError
+
+
+def add_arguments(parser):
+    parser.add_argument("--case", default=DEFAULT_CASE, help=f"load case, e.g. {DEFAULT_CASE} (see `crane-twin cases`); "
+                        "a loaded case (-F) carries the log at its offset d")
+    parser.add_argument("--config", type=Path, default=None, help="parameter file in config/crane.yaml's format")
+    parser.add_argument("--out", type=Path, default=None, help="write to this file (default: standard output)")
+
+
+def run(args) -> int:
+    from crane_twin.model.parameters import load_parameters
+    from crane_twin.robot.urdf import urdf_xml
+
+    case = parse_case(args.case)
+    text = urdf_xml(load_parameters(args.config), case)
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        # a reader never sees half a file: write beside the target, then rename over it
+        tmp = args.out.with_name(f".{args.out.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_text(text)
+            os.replace(tmp, args.out)
+        finally:
+            tmp.unlink(missing_ok=True)
+    except OSError as exc:
+        raise CraneTwinError(f"cannot write {args.out}: {exc.strerror}") from exc
+    print(f"wrote {args.out} ({case.name})", file=sys.stderr)
+    return 0
