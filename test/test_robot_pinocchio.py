@@ -10,16 +10,15 @@ Coriolis/centrifugal terms to 1e-9 relative. The URDF's revolute joints are
 Run with ``-s`` to see the figures.
 """
 import numpy as np
+import pinocchio as pin
 import pytest
 
-pin = pytest.importorskip("pinocchio")
-
-from crane_twin.model import Simulator, load_parameters  # noqa: E402
-from crane_twin.model import _kernel as K  # noqa: E402
-from crane_twin.model.arrays import DRIVEN_JOINTS  # noqa: E402
-from crane_twin.robot import frames as F  # noqa: E402
-from crane_twin.robot.urdf import urdf_xml  # noqa: E402
-from test_model_reference import random_states, rel  # noqa: E402  (the kernel-vs-paper test's states)
+from crane_twin.model import Simulator, load_parameters
+from crane_twin.model import _kernel as K
+from crane_twin.model.arrays import DRIVEN_JOINTS
+from crane_twin.robot import frames as F
+from crane_twin.robot.urdf import urdf_xml
+from test_model_reference import random_states, rel  # the kernel-vs-paper test's states
 
 CASES = ("D1-F2-d20-F", "D0-F1-d0-E")
 N_STATES = 20

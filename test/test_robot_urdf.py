@@ -3,16 +3,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yourdfpy
 
-yourdfpy = pytest.importorskip("yourdfpy")
-
-from crane_twin.cases import DEFAULT_CASE  # noqa: E402
-from crane_twin.cli import main  # noqa: E402
-from crane_twin.model import load_parameters  # noqa: E402
-from crane_twin.model.arrays import link7_inertia  # noqa: E402
-from crane_twin.model.simulator import COORDINATE_NAMES  # noqa: E402
-from crane_twin.robot import frames as F  # noqa: E402
-from crane_twin.robot.urdf import UNBOUNDED_M, urdf_xml  # noqa: E402
+from crane_twin.cases import DEFAULT_CASE
+from crane_twin.cli import main
+from crane_twin.model import load_parameters
+from crane_twin.model.arrays import link7_inertia
+from crane_twin.model.simulator import COORDINATE_NAMES
+from crane_twin.robot import frames as F
+from crane_twin.robot.urdf import UNBOUNDED_M, urdf_xml
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ("D1-F2-d20-F", "D0-F1-d10-E")
