@@ -18,6 +18,7 @@ $(STAMP): setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[ros,test,dask]'
+	$(BIN)/python -m crane_twin.model.precompile   # numba's compile now, not silently in the first run
 	touch $(STAMP)
 
 run: $(STAMP)

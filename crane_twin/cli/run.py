@@ -28,6 +28,7 @@ from pathlib import Path
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.model.precompile import announce_compile
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
 NODES = ("simulator", "recorder", "comfort", "trajectory")
@@ -250,6 +251,7 @@ def run(args) -> int:
         print(f"crane-twin run: {args.case}, {args.duration:g} s{' in real time' if args.real_time else ''}, "
               f"nodes {', '.join(names)} (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), logs in "
               f"{out / 'logs'}", file=sys.stderr, flush=True)
+        announce_compile()  # else the simulator node compiles numba's kernel silently, into its log
         _wait(children, out / "report.json", wall0 + timeout, timeout)
     except KeyboardInterrupt:
         interrupted = True

@@ -1,0 +1,120 @@
+"""Compile every numba kernel a run calls ahead of time, and say when a run will compile anyway.
+
+numba compiles the model's kernels on first use (25-70 s on two busy cores)
+and keeps them in its on-disk cache (``__pycache__/*.nbi`` index + ``*.nbc``
+data beside each source file). ``python -m crane_twin.model.precompile``
+(the Makefile's venv step) fills that cache by running each entry point
+once, so the first ``make run`` starts at once.
+
+:func:`announce_compile` lets a command that is about to start the model
+print one line instead of staying silent while a compile happens anyway (a
+new checkout, an edited kernel, a cleared cache). It looks only at the
+cache's index files (no numba import, well under a millisecond): an entry
+point whose index is missing or older than its source file will compile.
+It cannot see a CPU or numba change (numba then recompiles without notice);
+that case is rare within one virtualenv.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["ENTRY_POINTS", "stale_kernels", "announce_compile", "warm_up", "main"]
+
+_PACKAGE = Path(__file__).resolve().parents[1]
+#: Source file (relative to the package) -> the njit functions Python calls on a run's path
+#: (the others are compiled into these).
+ENTRY_POINTS = {
+    "model/_kernel.py": ("frames", "make_work", "dynamics", "evaluate_state", "advance_block", "energy",
+                         "_kinematics_and_bias"),
+    "model/decimation.py": ("_sos_decimate",),
+    "setpoints.py": ("_evaluate_knots",),
+}
+MESSAGE = "compiling the model kernel (first use, ~30 s) ..."
+
+
+def _cache_dirs(source: Path):
+    """Where numba may keep the cache of ``source`` (numba.core.caching's locators): NUMBA_CACHE_DIR,
+    the in-tree ``__pycache__``, the user cache; the first and last name a subfolder after the
+    source folder and the SHA-1 of its absolute path."""
+    folder = os.path.dirname(os.path.abspath(source))
+    sub = f"{os.path.basename(folder)}_{hashlib.sha1(folder.encode()).hexdigest()}"
+    dirs = [source.parent / "__pycache__",
+            Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba" / sub]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]) / sub)
+    return dirs
+
+
+def stale_kernels(package: Path = _PACKAGE) -> list[str]:
+    """Entry points (``file:function``) whose numba cache index is missing or older than the source.
+
+    Parameters
+    ----------
+    package : Path
+        The ``crane_twin`` package folder (default: this one).
+    """
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    stale = []
+    for rel, functions in ENTRY_POINTS.items():
+        source = package / rel
+        source_mtime = source.stat().st_mtime
+        for fn in functions:
+            pattern = f"{source.stem}.{fn}-*.{tag}.nbi"
+            newest = 0.0
+            for d in _cache_dirs(source):
+                newest = max([newest] + [p.stat().st_mtime for p in d.glob(pattern)])
+            if newest < source_mtime:
+                stale.append(f"{rel}:{fn}")
+    return stale
+
+
+def announce_compile(stream=None, package: Path = _PACKAGE) -> bool:
+    """Print :data:`MESSAGE` on ``stream`` (default stderr) if a kernel will compile; True if it did."""
+    if not stale_kernels(package):
+        return False
+    stream = sys.stderr if stream is None else stream
+    print(MESSAGE, file=stream, flush=True)
+    return True
+
+
+def warm_up() -> float:
+    """Run every entry point once (loads or compiles and caches them); returns the wall time [s]."""
+    from crane_twin.cases import DEFAULT_CASE
+    import numpy as np
+
+    from crane_twin.model.decimation import Decimator
+    from crane_twin.model.parameters import load_parameters
+    from crane_twin.model.simulator import Simulator, simulate
+
+    start = time.perf_counter()
+    params = load_parameters()
+    simulate(params, DEFAULT_CASE, duration_s=0.02)  # equilibrium, stepping, decimators, setpoints
+    # The simulator node's short blocks give one output sample at a time, a (1, n) array that numba
+    # types as C-ordered where simulate's (m, n) blocks are Fortran-ordered: a second signature.
+    for rows in (10, 100):
+        Decimator(10, 3).process(np.zeros((rows, 3)))
+    sim = Simulator(params, DEFAULT_CASE)
+    sim.mass_matrix()
+    sim.energy()
+    return time.perf_counter() - start
+
+
+def main(argv=None) -> int:
+    stale = stale_kernels()
+    if stale:
+        print(MESSAGE, file=sys.stderr, flush=True)
+    wall = warm_up()
+    left = stale_kernels()
+    if left:  # the cache could not be written (read-only install): a warning, not a broken set-up
+        print(f"numba did not cache {', '.join(left)}; each run compiles them (~30 s)", file=sys.stderr)
+        return 0
+    print(f"model kernel ready ({'compiled' if stale else 'cached'}, {wall:.1f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
