@@ -117,3 +117,13 @@ def test_bad_q_names_the_shape(params):
         F.link_transforms(params, "D1-F2-d20-F", np.zeros(18))
     with pytest.raises(ValueError, match=r"\(n, 19\)"):
         F.link_transforms_many(params, "D1-F2-d20-F", np.zeros(19))
+
+
+def test_changed_parameters_change_the_tree(params):
+    """The per-(params, case) cache never serves another parameter set's numbers."""
+    q = np.zeros(19)
+    longer = params.replaced("links.lengths", np.array([2.5, 3.68, 0.24, 0.26]))
+    for _ in range(2):
+        assert F.link_transforms(params, "D1-F2-d20-F", q)["crane/boom"][1][2] == params["links"]["lengths"][0]
+        assert F.link_transforms(longer, "D1-F2-d20-F", q)["crane/boom"][1][2] == 2.5
+    assert "crane/log" not in F.link_transforms(params, "D1-F2-d20-E", q)

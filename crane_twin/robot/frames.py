@@ -222,18 +222,54 @@ def _check_q(Q, vector):
     return Q
 
 
-def _edge_transform(edge, q):
-    """Translation (n, 3) [m] and quaternion (n, 4) of one edge for coordinates q (n,)."""
-    n = q.shape[0]
-    xyz = np.broadcast_to(np.asarray(edge.xyz, float), (n, 3))
-    r0 = np.broadcast_to(_rpy_quat(edge.rpy), (n, 4))
-    if edge.kind == "fixed":
-        return xyz.copy(), r0.copy()
-    if edge.kind == "revolute":
-        return xyz.copy(), _quat_mul(r0, _axis_quat(edge.axis, q))
-    shift = np.zeros((n, 3))
-    shift[:, edge.axis] = q
-    return xyz + _rotate(r0, shift), r0.copy()
+class _Tree:
+    """The edges of one (params, case) with each edge's constant parts worked out once.
+
+    A revolute edge's quaternion is r0 ⊗ (sin(q/2) e_k, cos(q/2)) = cos(q/2) r0 + sin(q/2) (r0 ⊗ e_k),
+    a prismatic edge's translation xyz + q R0 e_k: two multiply-adds per state.
+    """
+
+    def __init__(self, params, case):
+        self.params = params  # held, so that the cache key id(params) cannot be reused meanwhile
+        self.edges = edges(params, case)
+        self.rows = []
+        for e in self.edges:
+            r0 = _rpy_quat(e.rpy)
+            unit = np.zeros(4)
+            if e.axis >= 0:
+                unit[e.axis] = 1.0
+            along = _rotate(r0, unit[:3])  # R0 e_k
+            self.rows.append((e.parent, e.child, e.kind, e.index, np.asarray(e.xyz, float), r0,
+                              _quat_mul(r0, unit), along))
+
+    def local(self, Q):
+        n = Q.shape[0]
+        out = {}
+        for parent, child, kind, index, xyz, r0, r0_axis, along in self.rows:
+            if kind == "revolute":
+                half = 0.5 * Q[:, index, None]
+                t, r = np.tile(xyz, (n, 1)), np.cos(half) * r0 + np.sin(half) * r0_axis
+            elif kind == "prismatic":
+                t, r = xyz + Q[:, index, None] * along, np.tile(r0, (n, 1))
+            else:
+                t, r = np.tile(xyz, (n, 1)), np.tile(r0, (n, 1))
+            out[child] = (parent, t, r)
+        return out
+
+
+_TREES: dict = {}
+
+
+def _tree(params, case) -> _Tree:
+    """The cached :class:`_Tree` of (params, case); a few recent ones are kept."""
+    case = parse_case(case)
+    key = (id(params), case.name)
+    tree = _TREES.get(key)
+    if tree is None or tree.params is not params:
+        if len(_TREES) >= 8:
+            _TREES.pop(next(iter(_TREES)))
+        tree = _TREES[key] = _Tree(params, case)
+    return tree
 
 
 def link_transforms_many(params, case, Q) -> dict:
@@ -254,10 +290,7 @@ def link_transforms_many(params, case, Q) -> dict:
         ``geometry_msgs/TransformStamped`` carries it. Fixed edges repeat
         their one value n times.
     """
-    Q = _check_q(Q, vector=False)
-    zeros = np.zeros(Q.shape[0])
-    return {e.child: (e.parent, *_edge_transform(e, Q[:, e.index] if e.index >= 0 else zeros))
-            for e in edges(params, case)}
+    return _tree(params, case).local(_check_q(Q, vector=False))
 
 
 def link_transforms(params, case, q) -> dict:
