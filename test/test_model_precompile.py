@@ -4,7 +4,6 @@ import io
 import os
 import shutil
 import sys
-from pathlib import Path
 
 from crane_twin.model import precompile as P
 

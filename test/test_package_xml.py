@@ -18,6 +18,7 @@ DEPEND_TAGS = ("depend", "exec_depend", "test_depend", "build_depend", "buildtoo
 RUNTIME = {
     "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib", "numba": "python3-numba", "tqdm": "python3-tqdm",
+    "psutil": "python3-psutil", "PIL": "python3-pil", "pandas": "python3-pandas",
     **{name: name for name in ("rclpy", "builtin_interfaces", "rosgraph_msgs", "std_msgs", "sensor_msgs",
                                "geometry_msgs", "trajectory_msgs", "diagnostic_msgs", "rcl_interfaces",
                                "tf2_msgs", "visualization_msgs", "ament_index_python")},
@@ -26,6 +27,7 @@ RUNTIME = {
 TEST = {
     "pytest": "python3-pytest", "hypothesis": "python3-hypothesis", "rosbags": "python3-rosbags-pip",
     "mcap_ros2": "mcap-ros2-support", "pinocchio": "pinocchio", "yourdfpy": "python3-yourdfpy-pip",
+    "websockets": "python3-websockets", "websocket": "python3-websocket",
 }
 #: top-level import -> PyPI name, for packages the rosdep database has no key for (README says: pip)
 PIP_ONLY = {"mcap": "mcap", "zstandard": "zstandard", "lz4": "lz4", "dask": "dask", "distributed": "distributed",
