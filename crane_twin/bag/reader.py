@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 import numpy as np
-import yaml
 
 from crane_twin.errors import BagError
+from crane_twin.safeyaml import load_yaml_file, load_yaml_text
 
 from .mcapfile import McapFile, MessageIndexArrays, Unit
 from .writer import CRANE_TWIN_RECORD, ROSBAG2_RECORD, decode_crane_twin_metadata
@@ -35,11 +35,11 @@ def _bag_files(path: Path, warnings: list[str]) -> tuple[list[Path], dict | None
     yaml_path = path / "metadata.yaml"
     if yaml_path.is_file():
         try:
-            doc = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
+            doc = load_yaml_file(yaml_path, error=BagError, what="bag metadata")
             info = doc["rosbag2_bagfile_information"]
             if not isinstance(info, dict):
                 raise TypeError("rosbag2_bagfile_information is not a mapping")
-        except (yaml.YAMLError, KeyError, TypeError, OSError, UnicodeDecodeError) as err:
+        except (BagError, KeyError, TypeError) as err:
             warnings.append(f"{yaml_path} is unreadable ({err}); the .mcap files of the "
                             "directory are read instead")
             info = None
@@ -192,8 +192,8 @@ class BagReader:
         if not record:
             return None
         try:
-            value = yaml.safe_load(record)
-        except yaml.YAMLError:
+            value = load_yaml_text(record, "the rosbag2 metadata record", error=BagError)
+        except BagError:
             return None
         return value if isinstance(value, dict) else None
 

@@ -19,6 +19,9 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from crane_twin.errors import BagError
+from crane_twin.safeyaml import load_yaml_text
+
 #: ``RMW_DURATION_INFINITE`` as rmw reports it in Jazzy.
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
@@ -130,8 +133,8 @@ def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
     if not text:
         return []
     try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError:
+        value = load_yaml_text(text, "offered_qos_profiles", error=BagError)
+    except BagError:
         return []
     return value if isinstance(value, list) else []
 

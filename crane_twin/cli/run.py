@@ -28,6 +28,7 @@ from pathlib import Path
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.cli.options import number
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
 NODES = ("simulator", "recorder", "comfort", "trajectory")
@@ -44,7 +45,7 @@ class RunError(CraneTwinError):
 def add_arguments(parser):
     parser.add_argument("--case", default=DEFAULT_CASE, help=f"load case (default {DEFAULT_CASE}; see `crane-twin cases`)")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
-    parser.add_argument("--duration", type=float, default=RUN_DURATION_S,
+    parser.add_argument("--duration", type=number("duration"), default=RUN_DURATION_S,
                         help=f"simulated time [s] (default {RUN_DURATION_S:g}; comfort indices at t = 13 s "
                              "or the end of a shorter run)")
     parser.add_argument("--without", action="append", default=[], choices=["trajectory"],
@@ -54,7 +55,7 @@ def add_arguments(parser):
     parser.add_argument("--config", type=Path, default=None, help="crane parameter file (config/crane.yaml format)")
     parser.add_argument("--params", type=Path, action="append", default=[],
                         help="extra ROS parameter file (node_name: ros__parameters: ...), after config/nodes.yaml")
-    parser.add_argument("--timeout", type=float, default=None,
+    parser.add_argument("--timeout", type=number("timeout"), default=None,
                         help="wall-clock limit of the run [s] (default 120 + 10 x duration)")
     parser.add_argument("--quiet", action="store_true", help="do not print the comfort table")
 
@@ -209,9 +210,12 @@ def _check(args):
             raise ConfigError(f"--config {args.config}: no such file; give a crane parameter file in the "
                               f"format of {default_config_path()} (the default when --config is left out)")
         load_parameters(args.config)
+    from crane_twin.nodes.paramfile import load_ros_parameter_file
     for p in args.params:
         if not p.is_file():
             raise ConfigError(f"--params {p}: no such file")
+    for p in [nodes_config_path(), *args.params]:
+        load_ros_parameter_file(p)  # bounded, strict: one line before any node starts
     try:
         (args.out / "logs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:

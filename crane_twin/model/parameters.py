@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from crane_twin.errors import ConfigError
+from crane_twin.safeyaml import load_yaml_file
 
 __all__ = ["CraneParameters", "load_parameters", "default_config_path", "SCHEMA"]
 
@@ -246,18 +246,15 @@ def load_parameters(path=None) -> CraneParameters:
     Raises
     ------
     ConfigError
-        The file is missing or unreadable, or a key is missing, unknown, of
-        the wrong type, non-finite or out of range.
+        The file is missing, unreadable, too large, not UTF-8 or not valid
+        YAML (:mod:`crane_twin.safeyaml`: also anchors/aliases, too deep
+        nesting, duplicate keys), or a key is missing, unknown, of the wrong
+        type, non-finite or out of range.
     """
     path = Path(path) if path is not None else default_config_path()
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read parameter file {path}: {exc.strerror}") from exc
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    # Bounded and strict (size, no aliases, depth, UTF-8, duplicate keys):
+    # every message is one line naming the file.
+    raw = load_yaml_file(path, error=ConfigError, what="parameter file")
     try:
         return parameters_from_dict(raw, str(path))
     except ConfigError as exc:

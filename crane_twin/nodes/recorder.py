@@ -28,7 +28,6 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -37,6 +36,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from crane_twin.bag import BagWriter, qos_profiles_yaml
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE
 from crane_twin.errors import ConfigError
+from crane_twin.safeyaml import load_yaml_file
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.convert import NS
 from crane_twin.nodes.flow import Poller, ProgressPublisher, cdr_stamp_ns
@@ -124,14 +124,14 @@ class RecorderNode(Node):
             # The file as written (values with their units and sources). Read as
             # YAML, not through load_parameters, so that the recorder does not
             # load the compiled model at start-up; the simulator validates it.
-            crane = yaml.safe_load(crane_file.read_text())
-        except (OSError, yaml.YAMLError) as error:
+            crane = load_yaml_file(crane_file, error=ConfigError, what="crane parameter file")
+        except ConfigError as error:
             raise ConfigError(f"parameter 'crane_config': cannot read {crane_file}: {error}") from None
         node_params = {}
         for f in self.parameter_files:
             try:
-                node_params[f] = yaml.safe_load(Path(f).read_text())
-            except (OSError, yaml.YAMLError) as error:
+                node_params[f] = load_yaml_file(f, error=ConfigError, what="ROS parameter file")
+            except ConfigError as error:
                 raise ConfigError(f"parameter 'parameter_files': cannot read {f}: {error}") from None
         metadata = {"case": self.case, "parameters": {"crane": crane, "crane_file": str(crane_file),
                                                      "nodes": node_params},
