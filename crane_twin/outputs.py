@@ -19,7 +19,7 @@ from pathlib import Path
 
 from crane_twin.errors import CraneTwinError
 
-__all__ = ["OutputError", "check_target", "staged_directory"]
+__all__ = ["OutputError", "check_inputs_outside", "check_target", "output_errors", "staged_directory"]
 
 STAGING_PREFIX = ".staging-"
 
@@ -30,6 +30,9 @@ class OutputError(CraneTwinError):
 
 def _writable_parent(target: Path) -> Path:
     parent = target.parent
+    blocking = next((p for p in (parent, *parent.parents) if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise OutputError(f"--out {target}: {blocking} is a file, not a folder")
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -126,3 +129,47 @@ def replace_directory(new: Path, target: Path) -> None:
                           f"what was there is unchanged") from None
     if had_old:
         shutil.rmtree(backup, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def output_errors(target):
+    """Turn an ``OSError`` while writing results for ``target`` into an :class:`OutputError`.
+
+    Used inside :func:`staged_directory` at the CLI boundary: a full disk or
+    a file that cannot be created ends in one line naming ``target`` and the
+    reason, and (staged) leaves ``target`` as it was. Only ``OSError`` is
+    converted; anything else keeps its traceback.
+    """
+    try:
+        yield
+    except OSError as error:
+        name = Path(error.filename).name if error.filename else ""
+        raise OutputError(f"cannot write the results for {target}{f' ({name})' if name else ''}: "
+                          f"{error.strerror or error}; {target} is unchanged") from None
+
+
+def check_inputs_outside(target, inputs, what: str = "input") -> None:
+    """Refuse input files that lie inside ``target``, which the new output replaces whole.
+
+    Parameters
+    ----------
+    target : path-like
+        The output folder.
+    inputs : iterable of path-like or None
+        The command's input files and folders (None entries are skipped).
+    what : str
+        What the inputs are, for the message.
+
+    Raises
+    ------
+    OutputError
+        An input is ``target`` or inside it.
+    """
+    root = Path(target).expanduser().resolve()
+    for item in inputs:
+        if item is None:
+            continue
+        path = Path(item).expanduser().resolve()
+        if path == root or root in path.parents:
+            raise OutputError(f"--out {target} holds the {what} {item}; the results replace --out as a "
+                              f"whole, so give another folder")

@@ -15,7 +15,9 @@ import sys
 from pathlib import Path
 
 from crane_twin.errors import CraneTwinError
-from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
+from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
+from crane_twin.report.exitcodes import PARTIAL, SUCCESS
+from crane_twin.cli.options import number
 
 
 def add_arguments(parser):
@@ -29,14 +31,14 @@ def add_arguments(parser):
                              "or a 3×3 matrix '0,-1,0;1,0,0;0,0,1'; repeatable")
     parser.add_argument("--standard", default="iso2631-1", choices=("iso2631-1", "bs6841"),
                         help="weighting standard (default iso2631-1)")
-    parser.add_argument("--rate", type=float, default=None, metavar="HZ",
+    parser.add_argument("--rate", type=number("analysis_rate"), default=None, metavar="HZ",
                         help="resample every location to this rate (default: the records' own)")
-    parser.add_argument("--max-gap", type=float, default=None, metavar="S",
+    parser.add_argument("--max-gap", type=number("max_gap"), default=None, metavar="S",
                         help="longest gap in a record bridged by interpolation (default 0.05 s); "
                              "a longer one is an error")
-    parser.add_argument("--start", type=float, default=None, metavar="S",
+    parser.add_argument("--start", type=number("window_start"), default=None, metavar="S",
                         help="evaluate from S seconds after the record's start (default: the start)")
-    parser.add_argument("--end", type=float, default=None, metavar="S",
+    parser.add_argument("--end", type=number("window_end"), default=None, metavar="S",
                         help="evaluate up to S seconds after the record's start (e.g. 13, the paper's t); "
                              "default: a bag of crane-twin run up to the report instant of that run's "
                              "comfort node (its report_at_s, 13 s by default), any other bag to its end")
@@ -64,33 +66,38 @@ def run(args):
     from crane_twin.report.render import format_number
 
     channels = build_channels(args.topic, args.axes)  # option errors: exit 2 before any bag
+    check_target(args.out)  # an unwritable --out fails before the first bag is read
+    check_inputs_outside(args.out, args.bags, "bag")
     several = len(args.bags) > 1
     used, results, failures = set(), [], []
-    for bag in args.bags:
-        directory = _report_dir(args.out, bag, several, used)
-        try:
-            analysis = analyze_bag(bag, channels, standard=args.standard, sample_rate_hz=args.rate,
-                                   max_gap_s=args.max_gap, keep_weighted=not args.no_plots,
-                                   start_s=args.start, end_s=args.end, recorded_end=not args.whole_record)
-        except CraneTwinError as error:
-            if not several:
-                raise
-            print(f"crane-twin analyze: error: {bag}: {error}", file=sys.stderr)
-            failures.append((bag, str(error)))
-            continue
-        write_analysis(analysis, directory, plots=not args.no_plots)
-        for warning in analysis.warnings:
-            print(f"crane-twin analyze: warning: {bag}: {warning}", file=sys.stderr)
-        report = analysis.report
-        if report["source"].get("report_instant_s") is not None:
-            print(f"{bag}: evaluated {report['source']['window']} (--end S or --whole-record to change)")
-        print(f"{bag}: SV_RMS {format_number(report.get('sv_rms'))} m/s², SV_VDV {format_number(report.get('sv_vdv'))} "
-              f"m/s^1.75, T15 {format_number(report.get('t15'))} s, {report.get('comfort_class')} -> {directory}")
-        results.append((bag, directory, analysis))
-    if several:
-        _write_summary(args.out, results, failures)
-    if not results:
-        return FAILURE
+    # Every report goes into a staging folder that replaces --out only when
+    # all are written: a failure or Ctrl-C leaves the old --out as it was.
+    with staged_directory(args.out) as stage, output_errors(args.out):
+        for bag in args.bags:
+            directory = _report_dir(args.out, bag, several, used)
+            try:
+                analysis = analyze_bag(bag, channels, standard=args.standard, sample_rate_hz=args.rate,
+                                       max_gap_s=args.max_gap, keep_weighted=not args.no_plots,
+                                       start_s=args.start, end_s=args.end, recorded_end=not args.whole_record)
+            except CraneTwinError as error:
+                if not several:
+                    raise
+                print(f"crane-twin analyze: error: {bag}: {error}", file=sys.stderr)
+                failures.append((bag, str(error)))
+                continue
+            write_analysis(analysis, stage / directory.relative_to(args.out), plots=not args.no_plots)
+            for warning in analysis.warnings:
+                print(f"crane-twin analyze: warning: {bag}: {warning}", file=sys.stderr)
+            report = analysis.report
+            if report["source"].get("report_instant_s") is not None:
+                print(f"{bag}: evaluated {report['source']['window']} (--end S or --whole-record to change)")
+            print(f"{bag}: SV_RMS {format_number(report.get('sv_rms'))} m/s², SV_VDV {format_number(report.get('sv_vdv'))} "
+                  f"m/s^1.75, T15 {format_number(report.get('t15'))} s, {report.get('comfort_class')} -> {directory}")
+            results.append((bag, directory, analysis))
+        if not results:
+            raise CraneTwinError(f"none of the {len(args.bags)} bags could be analysed; {args.out} is unchanged")
+        if several:
+            _write_summary(stage, results, failures)
     if failures or any(a.partial for _b, _d, a in results):
         return PARTIAL
     return SUCCESS

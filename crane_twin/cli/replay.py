@@ -10,21 +10,22 @@ what could be read of a truncated or corrupt bag (warning printed), 2 error,
 import sys
 
 from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
+from crane_twin.cli.options import number
 
 INTERRUPTED = 130  # as the CLI dispatcher returns on Ctrl-C
 
 
 def add_arguments(parser):
     parser.add_argument("bag", help="bare .mcap file or rosbag2 directory")
-    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
-    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+    parser.add_argument("--rate", type=number("playback_rate"), default=1.0, help="playback speed factor (default 1.0)")
+    parser.add_argument("--start-offset", type=number("start_offset"), default=0.0, metavar="S",
                         help="skip the first S seconds of the bag (default 0)")
     parser.add_argument("--loop", action="store_true", help="start over at the end, until interrupted")
     parser.add_argument("--topic", action="append", default=[], metavar="TOPIC",
                         help="replay only this topic (repeatable; default all but /clock)")
-    parser.add_argument("--clock-hz", type=float, default=100.0, metavar="HZ",
+    parser.add_argument("--clock-hz", type=number("clock_hz"), default=100.0, metavar="HZ",
                         help="/clock rate in bag time (default 100; 0 = before every message)")
-    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+    parser.add_argument("--wait-for-subscribers", type=number("wait_s"), default=0.0, metavar="S",
                         help="wait up to S seconds for every topic to have a subscriber before playing")
 
 

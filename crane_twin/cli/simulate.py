@@ -8,17 +8,22 @@ import numpy as np
 
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
-from crane_twin.errors import CraneTwinError
+from crane_twin.nodes.rates import STEP_RATE_HZ
+from crane_twin.errors import ConfigError
+from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
+from crane_twin.cli.options import NUMBERS, number
+
+STEP_S = 1.0 / STEP_RATE_HZ  # one RK4 step [s]
 
 
 def add_arguments(parser):
     parser.add_argument("case", nargs="?", default=DEFAULT_CASE, help=f"load case, e.g. {DEFAULT_CASE} (see `crane-twin cases`)")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
     parser.add_argument("--config", type=Path, default=None, help="parameter file in config/crane.yaml's format")
-    parser.add_argument("--duration", type=float, default=RUN_DURATION_S,
+    parser.add_argument("--duration", type=number("duration"), default=RUN_DURATION_S,
                         help=f"simulated time [s] (default {RUN_DURATION_S:g}; the paper's indices use {CYCLE_END_S:g})")
-    parser.add_argument("--accel-decimation", type=int, default=10, help="10 kHz / N for the acceleration streams (default 10 -> 1 kHz)")
-    parser.add_argument("--joint-decimation", type=int, default=100, help="10 kHz / N for the joint streams (default 100 -> 100 Hz)")
+    parser.add_argument("--accel-decimation", type=number("decimation"), default=10, help="10 kHz / N for the acceleration streams (default 10 -> 1 kHz)")
+    parser.add_argument("--joint-decimation", type=number("decimation"), default=100, help="10 kHz / N for the joint streams (default 100 -> 100 Hz)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -49,26 +54,26 @@ def run(args) -> int:
     from crane_twin.model.simulator import simulate
 
     case = parse_case(args.case)
-    if args.duration <= 0 or not np.isfinite(args.duration):
-        raise CraneTwinError(f"--duration must be a positive number of seconds, got {args.duration}")
-    for name in ("accel_decimation", "joint_decimation"):
-        if getattr(args, name) < 1:
-            raise CraneTwinError(f"--{name.replace('_', '-')} must be an integer >= 1, got {getattr(args, name)}")
+    slowest = max(args.accel_decimation, args.joint_decimation) * STEP_S
+    if args.duration < slowest:
+        raise ConfigError(f"--duration {args.duration:g} s is shorter than one sample of the slowest output "
+                          f"stream ({slowest:g} s at the decimations given); allowed [{slowest:g}, "
+                          f"{NUMBERS['duration'].hi:g}] s")
     params = load_parameters(args.config)
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CraneTwinError(f"cannot create output directory {args.out}: {exc.strerror}") from exc
+    check_target(args.out)  # before simulating: an unwritable --out fails at once
+    check_inputs_outside(args.out, [args.config], "parameter file")
     if not args.quiet:
         print(f"crane-twin simulate: {case.name}, {args.duration:g} s at 10 kHz (parameters {params.source})", file=sys.stderr)
     result = simulate(params, case, duration_s=args.duration, accel_decimation=args.accel_decimation,
                       joint_decimation=args.joint_decimation, progress=None if args.quiet else _Progress())
-    npz = args.out / "timeseries.npz"
-    np.savez_compressed(npz, **result.arrays())
     summary = result.summary()
     summary["parameters"] = params.to_dict()
     summary["parameter_file"] = params.source
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    # Both files appear together or not at all; a failure keeps the old --out.
+    with staged_directory(args.out) as stage, output_errors(args.out):
+        np.savez_compressed(stage / "timeseries.npz", **result.arrays())
+        (stage / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if not args.quiet:
-        print(f"wrote {npz} and {args.out / 'summary.json'} (real-time factor {summary['real_time_factor']:.1f})", file=sys.stderr)
+        print(f"wrote {args.out / 'timeseries.npz'} and {args.out / 'summary.json'} "
+              f"(real-time factor {summary['real_time_factor']:.1f})", file=sys.stderr)
     return 0

@@ -6,7 +6,9 @@ runs each chosen case through ``crane-twin run`` (each with its own
 ``DIR/<case>/`` (MCAP, report.json, run.log) and the study leaves
 ``DIR/study.{md,json,html}`` and ``DIR/fig11.png``. A failing case is
 reported and the others finish. Exit codes: 0 every case ok, 1 some cases
-failed (study report written), 2 error or every case failed.
+failed (study report written), 2 error or every case failed (the failure
+report is written into an empty or new ``DIR``; a ``DIR`` holding earlier
+results is kept unchanged and the cases' messages are printed).
 """
 import fnmatch
 import sys
@@ -14,7 +16,9 @@ import time
 from pathlib import Path
 
 from crane_twin.errors import ConfigError
+from crane_twin.outputs import check_target, output_errors, staged_directory
 from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
+from crane_twin.cli.options import number
 
 
 def add_arguments(parser):
@@ -24,15 +28,15 @@ def add_arguments(parser):
     parser.add_argument("--cases", "--case", dest="cases", action="append", default=[], metavar="NAMES",
                         help="cases to run: comma-separated names or shell patterns such as 'D1-*-F' "
                              "(repeatable; default all 24)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
+    parser.add_argument("--duration", type=number("duration"), default=None, metavar="S",
                         help="simulated seconds per case (default: crane-twin run's)")
-    parser.add_argument("--jobs", type=int, default=None, metavar="N",
+    parser.add_argument("--jobs", type=number("jobs"), default=None, metavar="N",
                         help="cases at once on this machine (default: number of cores)")
     parser.add_argument("--dask", default=None, metavar="ADDRESS",
                         help="run the cases on a Dask distributed scheduler (needs the 'dask' extra)")
-    parser.add_argument("--domain-base", type=int, default=None, metavar="ID",
+    parser.add_argument("--domain-base", type=number("domain_base"), default=None, metavar="ID",
                         help="first ROS_DOMAIN_ID to lease for the runs (default: $ROS_DOMAIN_ID + 1)")
-    parser.add_argument("--timeout", type=float, default=None, metavar="S",
+    parser.add_argument("--timeout", type=number("timeout"), default=None, metavar="S",
                         help="wall-clock limit per case (default none)")
     parser.add_argument("--no-plots", action="store_true", help="skip fig11.png")
     parser.add_argument("--case-reports", action="store_true",
@@ -70,32 +74,41 @@ def run(args):
     from crane_twin.study.summary import write_study
 
     cases = select_cases(args.cases)
-    if args.duration is not None and not args.duration > 0:
-        raise ConfigError(f"--duration must be > 0 s, got {args.duration}")
     if args.dask and args.jobs is not None:
         raise ConfigError("give either --jobs (local processes) or --dask ADDRESS, not both")
-    out = args.out.resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    tasks = [CaseTask(case, str(out), args.duration, args.domain_base, args.timeout, tuple(args.run_arg),
-                      args.case_reports)
-             for case in cases]
-    outcomes = {}
-    start = time.monotonic()
-    with make_executor(args.jobs, args.dask) as executor:
-        progress = Progress(len(tasks))
-        progress.begin(f"study: {len(tasks)} case(s) on {executor!r}, output in {out}")
-        for task, outcome, error in executor.run(run_case, tasks):
-            if error is not None:
-                # run_case reports failing runs itself; this is a crash of the
-                # worker (or of run_case), still only this case's failure.
-                outcome = CaseOutcome(task.case, False, str(out / task.case), 0.0,
-                                      message=f"worker error: {type(error).__name__}: {error}")
-            outcomes[task.case] = outcome
-            progress.update(task.case, outcome.ok)
-        executor_name = repr(executor)
-    settings = {"executor": executor_name, "duration_s": args.duration, "cases": cases,
-                "wall_time_s": time.monotonic() - start}
-    study = write_study(out, outcomes, cases, settings, plots=not args.no_plots)
+    out = check_target(args.out)
+    had_results = out.is_dir() and any(out.iterdir())
+    # The cases run into a staging folder beside --out, which replaces it
+    # once the study report is written: an interrupted or wholly failed
+    # study leaves the old --out as it was.
+    with staged_directory(out) as stage, output_errors(out):
+        tasks = [CaseTask(case, str(stage), args.duration, args.domain_base, args.timeout, tuple(args.run_arg),
+                          args.case_reports)
+                 for case in cases]
+        outcomes = {}
+        start = time.monotonic()
+        with make_executor(args.jobs, args.dask) as executor:
+            progress = Progress(len(tasks))
+            progress.begin(f"study: {len(tasks)} case(s) on {executor!r}, output in {out}")
+            for task, outcome, error in executor.run(run_case, tasks):
+                if error is not None:
+                    # run_case reports failing runs itself; this is a crash of the
+                    # worker (or of run_case), still only this case's failure.
+                    outcome = CaseOutcome(task.case, False, str(stage / task.case), 0.0,
+                                          message=f"worker error: {type(error).__name__}: {error}")
+                # Name the files where they will be, not in the staging folder.
+                outcome.directory = outcome.directory.replace(str(stage), str(out))
+                outcome.message = outcome.message.replace(str(stage), str(out))
+                outcomes[task.case] = outcome
+                progress.update(task.case, outcome.ok)
+            executor_name = repr(executor)
+        settings = {"executor": executor_name, "duration_s": args.duration, "cases": cases,
+                    "wall_time_s": time.monotonic() - start}
+        study = write_study(stage, outcomes, cases, settings, plots=not args.no_plots)
+        if len(study["failed"]) == len(cases) and had_results:
+            for case in study["failed"]:
+                print(f"crane-twin study: case {case} failed: {outcomes[case].message}", file=sys.stderr)
+            raise ConfigError(f"every case failed; {out} is unchanged (it holds earlier results)")
     for case in study["failed"]:
         print(f"crane-twin study: case {case} failed: {outcomes[case].message}", file=sys.stderr)
     for claim in study["claims"]:
