@@ -94,6 +94,8 @@ class ComfortEvaluator:
     (``sosfilt_zi`` times that sample), as if the signal had been constant
     before: a constant offset such as gravity on z then gives no start-up
     transient, and a record starting from rest starts from zero state.
+    A record that starts mid-vibration is started with
+    :meth:`start_running` instead.
     """
 
     def __init__(self, sample_rate_hz: float, standard: str = "iso2631-1",
@@ -125,6 +127,10 @@ class ComfortEvaluator:
             self._zi[w] = np.zeros((len(chans), self._design[w].sos.shape[0], 2))
             col_of.update({c: i for i, c in enumerate(chans)})
         self._zi_unit = {w: signal.sosfilt_zi(d.sos) for w, d in self._design.items()}
+        # Columns whose start state start_running() set (the rest start from their first sample).
+        self._primed_cols = {w: np.zeros(z.shape[0], dtype=bool) for w, z in self._zi.items()}
+        #: Per location, the seconds start_running() fitted the start states on (absent: at rest).
+        self.running_start_s = {}
 
         def groups(channels):
             out = []
@@ -155,7 +161,8 @@ class ComfortEvaluator:
         for w, pos, cols in groups:
             zi = self._zi[w]                     # (channels, sections, 2)
             if fresh:
-                zi[cols] = x[pos, 0][:, None, None] * self._zi_unit[w][None]
+                start = x[pos, 0][:, None, None] * self._zi_unit[w][None]
+                zi[cols] = np.where(self._primed_cols[w][cols][:, None, None], zi[cols], start)
             sos = self._design[w].sos
             xs = x[pos]                          # fancy index: a fresh C-ordered copy
             zs = zi[cols]
@@ -167,6 +174,40 @@ class ComfortEvaluator:
             y[pos] = xs
             zi[cols] = zs
         return y
+
+    def start_running(self, samples_by_location: dict) -> dict:
+        """Start these locations' filters as if their signals had been running before.
+
+        For records that begin mid-vibration (a measured seat, a foreign
+        bag): each filter starts in the state that best explains the first
+        seconds of the record as a signal already running
+        (:mod:`crane_twin.comfort.warmstart`), so that the filters add no
+        start-up transient to the peak-based indices. Call it before the
+        first :meth:`update` of those locations, with at least the record's
+        first seconds (more is ignored); the samples are then fed as usual.
+
+        Returns
+        -------
+        dict
+            ``{location: seconds of the record the start states were fitted on}``.
+        """
+        from crane_twin.comfort.warmstart import running_states
+
+        for loc, samples in samples_by_location.items():
+            self._check_location(loc)
+            if self._received[loc]:
+                raise SignalError(f"start_running({loc!r}) must come before the location's first samples")
+            x = check_samples(samples, loc, 0)
+            if x.shape[0] == 0:
+                continue
+            used = 0
+            for w, pos, cols in self._loc_groups[loc]:
+                zi, n = running_states(self._design[w].sos, x[:, pos])
+                self._zi[w][cols] = zi
+                self._primed_cols[w][cols] = True
+                used = max(used, n)
+            self.running_start_s[loc] = used / self.fs
+        return dict(self.running_start_s)
 
     def update(self, location: str, samples) -> np.ndarray:
         """Add samples of one location.
@@ -398,7 +439,8 @@ def evaluate(signals: dict, sample_rate_hz: float, standard: str = "iso2631-1",
         [Hz]
     standard, presets, **options
         As for :class:`ComfortEvaluator` (``tau_s``, ``daily_exposure_h``,
-        ``sv_locations``, ``settle_s``).
+        ``sv_locations``, ``settle_s``), plus ``running_start=True`` for
+        records that begin mid-vibration (:meth:`ComfortEvaluator.start_running`).
 
     Returns
     -------
@@ -413,7 +455,10 @@ def evaluate(signals: dict, sample_rate_hz: float, standard: str = "iso2631-1",
     if len(set(lengths.values())) > 1:
         raise SignalError(f"locations have different record lengths {lengths}; "
                           f"evaluate needs one time base")
+    running_start = options.pop("running_start", False)
     ev = ComfortEvaluator(sample_rate_hz, standard, tuple(xs), presets, **options)
+    if running_start:
+        ev.start_running(xs)
     n = next(iter(lengths.values()))
     for start in range(0, n, BATCH_BLOCK):
         ev.update_all({loc: x[start:start + BATCH_BLOCK] for loc, x in xs.items()})

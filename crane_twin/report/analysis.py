@@ -259,6 +259,8 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
         records, notes = read_locations(reader, channels)
         bag_warnings = list(reader.warnings)
         instant = recorded_report_instant(reader.crane_twin) if recorded_end and end_s is None else None
+        # A record of crane-twin run: our metadata record with the recorder's block.
+        own_run = "recorder" in (reader.crane_twin or {})
     fs = float(sample_rate_hz or max(own_rate(r.times_ns) for r in records))
     regular, resampled, gaps = {}, {}, {}
     warnings = bag_warnings + notes
@@ -290,6 +292,11 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
     # The evaluator fed in blocks is exactly crane_twin.comfort.evaluate (and
     # the online node's arithmetic); it also hands back the weighted signals.
     evaluator = ComfortEvaluator(fs, standard, tuple(signals))
+    # Our runs start at rest (and keep the first-sample start, bit for bit);
+    # a foreign record, or a window cut from the middle of one, starts
+    # mid-vibration: its filters start as if the signal had been running.
+    mid_vibration = not own_run or bool(start_s)
+    fitted = evaluator.start_running(signals) if mid_vibration else {}
     n = next(iter(signals.values())).shape[0]
     weighted_blocks = []
     for begin in range(0, n, BATCH_BLOCK):
@@ -314,9 +321,23 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
             }
             for r in records
         },
+        "filter_start": _filter_start(fitted),
         "warnings": warnings,
     }
     return Analysis(str(path), report, signals, fs, warnings, partial=bool(bag_warnings), weighted=weighted)
+
+
+def _filter_start(fitted):
+    """The report's account of how the weighting filters were started."""
+    if not fitted:
+        return {"method": "rest", "fit_s": None,
+                "description": "from the steady state of each channel's first sample (a record of "
+                               "crane-twin run, which starts at rest)"}
+    fit = max(fitted.values())
+    return {"method": "running", "fit_s": fit,
+            "description": f"as if the signal had been running before the record: start states fitted "
+                           f"by least squares on its first {fit:.2f} s (no start-up transient in crest "
+                           f"factor, MTVV, VDV; crane_twin.comfort.warmstart)"}
 
 
 def write_analysis(analysis, directory, plots=True, title=None):

@@ -135,6 +135,8 @@ def _source_lines(report):
         if info.get("gaps"):
             text += f", {len(info['gaps'])} gap(s)"
         lines.append((loc, text))
+    if (source.get("filter_start") or {}).get("description"):
+        lines.append(("weighting filters start", source["filter_start"]["description"]))
     return lines
 
 
