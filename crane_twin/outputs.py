@@ -98,7 +98,11 @@ def staged_directory(target, overwrite: bool = True):
     target = check_target(target, overwrite)
     staging = target.parent / f"{STAGING_PREFIX}{target.name}-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)  # a stale one of a dead process with our pid
-    staging.mkdir()
+    try:
+        staging.mkdir()
+    except OSError as error:  # read-only or immutable parent (os.access says yes to root)
+        raise OutputError(f"cannot write into {target.parent}: {error.strerror} (the new output is staged "
+                          f"beside {target.name} and moved into place)") from None
     try:
         yield staging
     except BaseException:
