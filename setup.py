@@ -46,7 +46,7 @@ setup(
             "ros-jazzy-common-interfaces",
             "ros-jazzy-rmw-fastrtps-cpp",
         ],
-        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5"],
+        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "hypothesis>=6.100"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
     },
     zip_safe=True,
