@@ -5,9 +5,10 @@ on a record that was already vibrating adds its own start-up transient: on
 a steady 8 Hz, 0.3 m/s² lateral sine (Wd) the weighted peak in the first
 0.06 s made the crest factor 2.00 where the signal's is 1.41 (issue 11),
 and MTVV and VDV grow with it. Our own runs start at rest and keep the
-first-sample start; a foreign record (a measured seat, a bag without our
-metadata) starts here instead in the state that best explains its own
-first seconds as a signal that had been running before.
+first-sample start (bit for bit); a foreign record (a measured seat, a
+bag without our recorder's metadata) or a window cut from the middle of a
+record starts here instead in the state that a signal running before it
+would have left.
 
 Method ("warm the filters up on the record's own start"): the record's
 first seconds are modelled as an autoregressive process (Burg's method,
@@ -21,7 +22,10 @@ spectrum), so no start-up transient remains: an 8 Hz sine starting at any
 phase gives crest factor 1.414 and MTVV = RMS (test/test_comfort_warmstart.py).
 An unpredictable (random) past is replaced by its prediction, which fades
 towards the mean; the filters then start like a signal fading in, which
-raises no peak. (A least-squares fit of the start state to the first
+raises no peak: six seeded 60 s stretches of 1-20 Hz random vibration cut
+from 160 s records match the whole records' figures within 0.66 % (crest
+factor), 0.45 % (MTVV), 0.07 % (VDV); the first-sample start missed by up
+to 1.9 %, 8.2 % and 2.7 %. (A least-squares fit of the start state to the first
 seconds, tried first, left 0.05 m/s² errors in the first 0.1 s of that sine:
 the fast modes' free responses are too short to be told from the signal.)
 """

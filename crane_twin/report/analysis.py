@@ -335,9 +335,9 @@ def _filter_start(fitted):
                                "crane-twin run, which starts at rest)"}
     fit = max(fitted.values())
     return {"method": "running", "fit_s": fit,
-            "description": f"as if the signal had been running before the record: start states fitted "
-                           f"by least squares on its first {fit:.2f} s (no start-up transient in crest "
-                           f"factor, MTVV, VDV; crane_twin.comfort.warmstart)"}
+            "description": f"as if the signal had been running before the record: its first {fit:.2f} s, "
+                           f"modelled as autoregressive, predicted backwards and filtered first (no "
+                           f"start-up transient in crest factor, MTVV, VDV; crane_twin.comfort.warmstart)"}
 
 
 def write_analysis(analysis, directory, plots=True, title=None):
