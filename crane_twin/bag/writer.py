@@ -29,6 +29,7 @@ from typing import Any, Mapping
 from mcap.writer import CompressionType, IndexType, Writer
 
 from crane_twin.errors import BagError
+from crane_twin.safeyaml import loads_json
 
 from .msgdefs import message_definition, normalize_type_name, type_hash
 from .rosbag2_meta import (
@@ -120,8 +121,9 @@ def decode_crane_twin_metadata(record: Mapping[str, str]) -> dict[str, Any]:
         if key == JSON_KEYS:
             continue
         try:
-            out[key] = json.loads(value) if key in json_keys else value
-        except ValueError:
+            # Bounded (size, depth): json.loads recurses per level (RecursionError on deep input).
+            out[key] = loads_json(value, f"crane_twin record {key!r}", error=BagError) if key in json_keys else value
+        except BagError:
             out[key] = value
     return out
 
