@@ -45,7 +45,7 @@ def _imu_bytes(t_ns, acc):
 
 
 def _seat_bag(path, acc, metadata=None):
-    """A one-topic bag written by crane_twin.bag's writer; ``metadata`` None: no run metadata (foreign)."""
+    """A one-topic bag written by crane_twin.bag's writer; ``metadata`` None: no case (foreign)."""
     t_ns = 1_700_000_000_000_000_000 + np.round(np.arange(acc.shape[0]) * 1e9 / FS).astype(np.int64)
     with BagWriter(path / "seat.mcap", metadata) as writer:
         writer.add_topic("/crane/seat/imu", IMU)
@@ -76,7 +76,7 @@ def test_foreign_sine_starting_mid_cycle_gives_the_closed_forms(tmp_path, phase)
 
 
 def test_own_run_keeps_the_first_sample_start_bit_for_bit(tmp_path):
-    """A bag with our recorder's metadata starts at rest: the old start, the old figures exactly."""
+    """A bag with our metadata naming a case starts at rest: the old start, the old figures exactly."""
     acc = _lateral_sine(math.pi / 2)
     bag = _seat_bag(tmp_path / "bag", acc, {"case": "D1-F2-d20-F", "recorder": {"topics": ["/crane/seat/imu"]}})
     analysis = analyze_bag(bag, keep_weighted=False, recorded_end=False)

@@ -156,7 +156,7 @@ def test_rate_and_start_offset(ros, tmp_path):
 def test_bad_options_and_missing_topic_are_user_errors(ros, tmp_path):
     _write_bag(tmp_path / "bag.mcap", n=10)
     result = _replay(tmp_path / "bag.mcap", "--rate", "0")
-    assert result.returncode == 2 and "--rate must be > 0" in result.stderr
+    assert result.returncode == 2 and "--rate: 0 is out of range; allowed [0.001, 1000]" in result.stderr
     result = _replay(tmp_path / "bag.mcap", "--topic", "/nope")
     assert result.returncode == 2 and "/crane/seat/imu" in result.stderr and "Traceback" not in result.stderr
 

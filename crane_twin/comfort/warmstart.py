@@ -6,8 +6,8 @@ a steady 8 Hz, 0.3 m/s² lateral sine (Wd) the weighted peak in the first
 0.06 s made the crest factor 2.00 where the signal's is 1.41 (issue 11),
 and MTVV and VDV grow with it. Our own runs start at rest and keep the
 first-sample start (bit for bit); a foreign record (a measured seat, a
-bag without our recorder's metadata) or a window cut from the middle of a
-record starts here instead in the state that a signal running before it
+bag without our crane_twin metadata naming a case) or a window cut from
+the middle of a record starts here instead in the state that a signal running before it
 would have left.
 
 Method ("warm the filters up on the record's own start"): the record's

@@ -259,8 +259,9 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
         records, notes = read_locations(reader, channels)
         bag_warnings = list(reader.warnings)
         instant = recorded_report_instant(reader.crane_twin) if recorded_end and end_s is None else None
-        # A record of crane-twin run: our metadata record with the recorder's block.
-        own_run = "recorder" in (reader.crane_twin or {})
+        # A twin's record (crane-twin run's recorder, or our writer for a case):
+        # our metadata record naming the case. Those start at rest.
+        own_run = "case" in (reader.crane_twin or {})
     fs = float(sample_rate_hz or max(own_rate(r.times_ns) for r in records))
     regular, resampled, gaps = {}, {}, {}
     warnings = bag_warnings + notes
