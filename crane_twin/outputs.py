@@ -61,12 +61,16 @@ def check_target(target, overwrite: bool = True) -> Path:
     Raises
     ------
     OutputError
-        ``target`` is a file, or a non-empty folder with ``overwrite`` false,
-        or its parent cannot be written.
+        ``target`` is a file, a read-only folder, or a non-empty folder with
+        ``overwrite`` false, or its parent cannot be written.
     """
     target = Path(target).expanduser().absolute()
     if target.exists() and not target.is_dir():
         raise OutputError(f"--out {target} is a file, not a folder")
+    if target.is_dir() and not os.access(target, os.W_OK | os.X_OK):
+        # Replacing it would still work (the swap renames it in its parent),
+        # but a folder made read-only is one its owner meant to keep.
+        raise OutputError(f"--out {target} is read-only; make it writable to replace it, or give another folder")
     if not overwrite and target.is_dir() and any(target.iterdir()):
         raise OutputError(f"--out {target} is not empty; give --overwrite to replace it, or another folder")
     _writable_parent(target)

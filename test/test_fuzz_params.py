@@ -124,6 +124,12 @@ def mutated_text(draw):
     return data
 
 
+#: Kinds of refusal counted by --hypothesis-show-statistics.
+CATEGORIES = ("duplicate key", "anchors and aliases", "nested deeper", "not UTF-8", "not valid YAML",
+              "cannot be read", "missing key", "unknown key", "out of range", "must be finite", "expected",
+              "must be", "inertia")
+
+
 def _check(tmp_path, data):
     path = tmp_path / "crane.yaml"
     path.write_bytes(data)
@@ -133,7 +139,8 @@ def _check(tmp_path, data):
         event("loads")
     except ConfigError as error:
         assert "\n" not in str(error) and str(error).strip(), repr(str(error))
-        event("ConfigError: " + str(error).split(": ", 1)[-1][:28])
+        text = str(error)
+        event("ConfigError: " + next((c for c in CATEGORIES if c in text), "other"))
     assert time.perf_counter() - t0 < 2.0
 
 

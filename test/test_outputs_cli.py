@@ -135,3 +135,16 @@ def test_study_whose_every_case_fails_keeps_earlier_results(old_out):
     assert "every case failed" in err and "unchanged" in err and "Traceback" not in err
     assert _snapshot(old_out) == before
     assert sorted(p.name for p in old_out.parent.iterdir()) == ["out"]
+
+
+def test_read_only_out_is_refused_for_a_user_without_override(old_out, capsys):
+    old_out.chmod(0o555)
+    try:
+        if os.access(old_out, os.W_OK):
+            pytest.skip("running with CAP_DAC_OVERRIDE (root): see the chattr test above")
+        before = _snapshot(old_out)
+        assert main(["simulate", "--out", str(old_out), "--duration", "0.01", "--quiet"]) == 2
+        assert "is read-only" in _error_line(capsys.readouterr().err)
+        assert _snapshot(old_out) == before
+    finally:
+        old_out.chmod(0o755)
