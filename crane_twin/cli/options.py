@@ -125,6 +125,6 @@ def number(key: str) -> Number:
     except KeyError:
         raise KeyError(f"no numeric option {key!r} in crane_twin.cli.options.NUMBERS; "
                        f"add its row (kind, range, unit)") from None
-    # argparse names the type in "invalid <name> value" messages if it fails
-    # otherwise; ours raise ArgumentTypeError, whose text argparse prints as is.
+    # The row itself is the validator: it raises ArgumentTypeError, whose
+    # text argparse prints after "argument --option: ".
     return spec

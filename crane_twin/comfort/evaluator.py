@@ -129,7 +129,7 @@ class ComfortEvaluator:
         self._zi_unit = {w: signal.sosfilt_zi(d.sos) for w, d in self._design.items()}
         # Columns whose start state start_running() set (the rest start from their first sample).
         self._primed_cols = {w: np.zeros(z.shape[0], dtype=bool) for w, z in self._zi.items()}
-        #: Per location, the seconds start_running() fitted the start states on (absent: at rest).
+        #: Per location, the seconds of record start_running() modelled the past on (absent: at rest).
         self.running_start_s = {}
 
         def groups(channels):
@@ -179,8 +179,8 @@ class ComfortEvaluator:
         """Start these locations' filters as if their signals had been running before.
 
         For records that begin mid-vibration (a measured seat, a foreign
-        bag): each filter starts in the state that best explains the first
-        seconds of the record as a signal already running
+        bag): each filter first runs through a virtual past, the record's
+        first seconds modelled as autoregressive and predicted backwards
         (:mod:`crane_twin.comfort.warmstart`), so that the filters add no
         start-up transient to the peak-based indices. Call it before the
         first :meth:`update` of those locations, with at least the record's
@@ -189,7 +189,7 @@ class ComfortEvaluator:
         Returns
         -------
         dict
-            ``{location: seconds of the record the start states were fitted on}``.
+            ``{location: seconds of the record the virtual past was modelled on}``.
         """
         from crane_twin.comfort.warmstart import running_states
 
