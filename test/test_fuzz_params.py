@@ -15,13 +15,12 @@ import subprocess
 import sys
 import time
 
-import pytest
 import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from crane_twin.errors import ConfigError
-from crane_twin.model.parameters import default_config_path, load_parameters, parameters_from_dict
+from crane_twin.model.parameters import default_config_path, load_parameters
 
 TEXT = default_config_path().read_text()
 TREE = yaml.safe_load(TEXT)
