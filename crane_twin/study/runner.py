@@ -94,18 +94,24 @@ def run_case(task):
         ``report.json``; otherwise ``message`` says why, with the log's tail.
     """
     directory = Path(task.out_dir) / task.case
-    directory.mkdir(parents=True, exist_ok=True)
     log_path = directory / "run.log"
+    # The console log goes beside the case's folder while the run is on:
+    # `crane-twin run` may replace its --out folder whole when it finishes
+    # (staged outputs), which would take a log inside it along.
+    live_log = Path(task.out_dir) / f".{task.case}.run.log"
+    Path(task.out_dir).mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
     with lease_domain(task.domain_base) as domain_id:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        with open(log_path, "w") as log:
+        with open(live_log, "w") as log:
             try:
                 proc = subprocess.run(run_command(task), env=env, stdout=log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, timeout=task.timeout_s)
                 returncode = proc.returncode
             except subprocess.TimeoutExpired:
                 returncode = None
+    directory.mkdir(parents=True, exist_ok=True)
+    os.replace(live_log, log_path)
     elapsed = time.monotonic() - start
     files = sorted(p.name for p in directory.iterdir())
     outcome = CaseOutcome(task.case, False, str(directory), elapsed, domain_id=domain_id, files=files)
