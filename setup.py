@@ -48,7 +48,8 @@ setup(
             "ros-jazzy-rmw-fastrtps-cpp",
         ],
         # pin (Pinocchio) and yourdfpy check the URDF and the dynamics independently (test/test_robot_*.py)
-        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56"],
+        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56",
+                 "hypothesis>=6.100"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
     },
     zip_safe=True,
