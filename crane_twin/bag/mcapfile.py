@@ -11,7 +11,10 @@ decompressed chunk.
 """
 from __future__ import annotations
 
+import bisect
 import mmap
+import os
+import stat
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -24,7 +27,7 @@ import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Metadata, Schema, Statistics
+from mcap.records import Channel, ChunkIndex, Metadata, Schema, Statistics
 
 from crane_twin.errors import BagError
 
@@ -32,11 +35,53 @@ MAGIC = b"\x89MCAP0\r\n"
 _U64 = struct.Struct("<Q")
 _MSG_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
+_FOOTER = struct.Struct("<QQI")  # summary start, summary offset start, summary crc
 _OPCODE_NAMES = {int(op): op.name.lower() for op in Opcode}
+#: Opcodes of the MCAP spec (0x01..0x10) and the private range (0x80..0xff);
+#: 0x00 and 0x11..0x7f are reserved and never written, so a record with one
+#: is garbage read through a damaged length.
+_KNOWN_OPCODES = set(_OPCODE_NAMES) | set(range(0x80, 0x100))
+#: Largest decompressed chunk accepted [B]. rosbag2 and the mcap writers make
+#: chunks of about 1 MiB; a chunk declaring more is refused as damaged, so a
+#: corrupt size or a compression bomb cannot exhaust memory.
+MAX_CHUNK_BYTES = 256 * 1024 * 1024
 
 
 def _read(record_type, body) -> object:
     return record_type.read(ReadDataStream(BytesIO(bytes(body))))
+
+
+@dataclass(frozen=True)
+class LostSpan:
+    """Bytes of a file that could not be read, and the log times they held.
+
+    ``start_ns`` / ``end_ns`` are the log times [ns] of the messages lost
+    (from the chunk index, or the damaged chunk's own header); ``None`` where
+    the file does not say (a truncated file without summary: ``end_ns`` is
+    then unknown, ``start_ns`` the last time read).
+    """
+
+    file: Path
+    start_byte: int
+    end_byte: int
+    start_ns: int | None
+    end_ns: int | None
+    what: str
+
+    def describe(self) -> str:
+        """``bytes A..B (N bytes), log time S..E ns`` for a warning."""
+        if self.start_ns is None and self.end_ns is None:
+            times = "no indexed messages"
+        elif self.end_ns is None:
+            times = f"log times after {self.start_ns} ns (the file does not say how far)"
+        else:
+            times = f"log time {self.start_ns}..{self.end_ns} ns"
+        return (f"bytes {self.start_byte}..{self.end_byte} "
+                f"({self.end_byte - self.start_byte} bytes), {times}")
+
+
+class _Damaged(ValueError):
+    """A chunk that cannot be used; the message says why."""
 
 
 @dataclass
@@ -69,6 +114,8 @@ class Unit:
     message_indexes: dict[int, tuple[int, int]] = field(default_factory=dict)
     index: MessageIndexArrays | None = None
     bad: bool = False
+    # channel ids the summary's chunk index lists for this chunk (None: no summary)
+    indexed_channels: frozenset | None = None
 
 
 class McapFile:
@@ -84,20 +131,35 @@ class McapFile:
     Raises
     ------
     BagError
-        The file cannot be opened, is empty, or does not start with the MCAP magic.
+        The file cannot be opened, is not a regular file (a FIFO, device or
+        socket would block or never end), is empty, or does not start with
+        the MCAP magic.
     """
 
     def __init__(self, path: Path, warnings: list[str]):
         self.path = Path(path)
         self.warnings = warnings
+        self.lost: list[LostSpan] = []
+        self._mm = None
         try:
-            with open(self.path, "rb") as f:
-                size = f.seek(0, 2)
-                if size == 0:
-                    raise BagError(f"{self.path} is empty, not an MCAP file")
-                self._mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+            # O_NONBLOCK: opening a FIFO for reading blocks until a writer comes;
+            # fstat then refuses anything that is not a regular file.
+            fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
         except OSError as err:
             raise BagError(f"cannot open bag file {self.path}: {err.strerror or err}") from None
+        try:
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode):
+                raise BagError(f"{self.path} is {file_kind(info.st_mode)}, not a regular file; "
+                               "a bag file must be a regular .mcap file")
+            size = info.st_size
+            if size == 0:
+                raise BagError(f"{self.path} is empty, not an MCAP file")
+            self._mm = mmap.mmap(fd, 0, access=mmap.ACCESS_READ)
+        except OSError as err:
+            raise BagError(f"cannot open bag file {self.path}: {err.strerror or err}") from None
+        finally:
+            os.close(fd)
         self.size = size
         if self._mm[:8] != MAGIC:
             self.close()
@@ -112,80 +174,135 @@ class McapFile:
         self.units: list[Unit] = []
         self.complete = False  # footer and closing magic present
         self.truncated_at: int | None = None
+        self.summary_start: int | None = None
+        self._ci_at: dict[int, ChunkIndex] = {}
+        self._chunk_index = self._read_summary()
+        self._chunk_offsets = [ci.chunk_start_offset for ci in self._chunk_index or ()]
+        self._ci_at = {ci.chunk_start_offset: ci for ci in self._chunk_index or ()}
         self._scan()
         for unit in self.units:
             # Channels may be defined only inside chunks (a damaged file has no
             # summary, and a sound one need not repeat them), and message
-            # indexes may be missing: then walk the chunk's records now.
+            # indexes may be missing or damaged: then walk the chunk's records now.
             if unit.top_level or unit.index is not None:
                 continue
             if not self.complete or not unit.message_indexes \
-                    or not unit.message_indexes.keys() <= self.channels.keys():
+                    or not unit.message_indexes.keys() <= self.channels.keys() \
+                    or unit.indexed_channels is not None \
+                    and unit.message_indexes.keys() != unit.indexed_channels:
                 buffer = self.unit_buffer(unit)
                 if buffer is not None:
                     unit.index = self._walk(unit, buffer)
 
     # -- scanning --------------------------------------------------------
+    def _records(self, pos: int, stop: int):
+        """(pos, opcode, body, end) of each record from ``pos``; stops before ``stop``.
+
+        Raises ``_Damaged`` (with the position in ``.pos``) for a record whose
+        length runs past ``stop`` or whose opcode is reserved.
+        """
+        mm = self._mm
+        while pos + 9 <= stop:
+            opcode = mm[pos]
+            (length,) = _U64.unpack_from(mm, pos + 1)
+            ci = self._ci_at.get(pos) if opcode == Opcode.CHUNK else None
+            if ci is not None and ci.chunk_length - 9 != length:
+                # One damaged length must not cost the rest of the file: the
+                # chunk index (checked against the file) knows the real one.
+                self.warnings.append(
+                    f"{self.path}: the chunk at byte {pos} has a damaged record length "
+                    f"({length} bytes; its chunk index says {ci.chunk_length - 9}); it was read "
+                    "with the index's length")
+                length = ci.chunk_length - 9
+            end = pos + 9 + length
+            if opcode not in _KNOWN_OPCODES:
+                err = _Damaged(f"a record with the reserved opcode 0x{opcode:02x}")
+            elif end > stop:
+                err = _Damaged(f"an incomplete {_OPCODE_NAMES.get(opcode, 'unknown')} record "
+                               f"of {length} bytes")
+            else:
+                yield pos, opcode, pos + 9, end
+                pos = end
+                continue
+            err.pos = pos
+            raise err
+
+    def _read_summary(self) -> list[ChunkIndex] | None:
+        """The chunk indexes of an intact summary (sorted by offset), else ``None``.
+
+        Each is checked against the file: it must point at a chunk record
+        inside the data section.
+        """
+        mm, size = self._mm, self.size
+        foot = size - 8 - 9 - _FOOTER.size
+        if foot < 8 or mm[size - 8:size] != MAGIC or mm[foot] != Opcode.FOOTER \
+                or _U64.unpack_from(mm, foot + 1)[0] != _FOOTER.size:
+            return None
+        summary_start, _offsets, crc = _FOOTER.unpack_from(mm, foot + 9)
+        if not 8 <= summary_start <= foot:
+            return None
+        if crc and zlib.crc32(memoryview(mm)[summary_start:foot + 9 + 16]) != crc:
+            return None
+        indexes = []
+        try:
+            for _pos, opcode, body, end in self._records(summary_start, foot):
+                if opcode == Opcode.CHUNK_INDEX:
+                    indexes.append(_read(ChunkIndex, memoryview(mm)[body:end]))
+        except (_Damaged, struct.error, UnicodeDecodeError, ValueError, McapError):
+            return None
+        good = []
+        for ci in indexes:
+            off, length = ci.chunk_start_offset, ci.chunk_length
+            if 8 <= off and length >= 9 + _CHUNK_HEAD.size and off + length <= summary_start \
+                    and mm[off] == Opcode.CHUNK:
+                good.append(ci)
+        self.summary_start = summary_start
+        return sorted(good, key=lambda ci: ci.chunk_start_offset)
+
     def _scan(self) -> None:
         mm, size = self._mm, self.size
         pos = 8
         top: list[tuple[int, int, int, int, int, int]] = []
         last_chunk: Unit | None = None
+        offsets = self._chunk_offsets
+        by_offset = self._ci_at
         while True:
-            if pos + 9 > size:
-                if pos < size or not self.complete:
-                    self._truncated(pos, "no footer")
-                break
-            opcode = mm[pos]
-            (length,) = _U64.unpack_from(mm, pos + 1)
-            body = pos + 9
-            end = body + length
-            if end > size:
-                self._truncated(pos, f"an incomplete {_OPCODE_NAMES.get(opcode, 'unknown')} "
-                                     f"record of {length} bytes")
-                break
-            view = memoryview(mm)[body:end]
+            after = pos  # where the next record starts
             try:
-                if opcode == Opcode.HEADER:
-                    stream = ReadDataStream(BytesIO(bytes(view)))
-                    self.profile = stream.read_prefixed_string()
-                    self.library = stream.read_prefixed_string()
-                elif opcode == Opcode.SCHEMA:
-                    schema = _read(Schema, view)
-                    self.schemas[schema.id] = schema
-                elif opcode == Opcode.CHANNEL:
-                    channel = _read(Channel, view)
-                    self.channels[channel.id] = channel
-                elif opcode == Opcode.MESSAGE:
-                    if length < _MSG_HEAD.size:
-                        raise ValueError(f"message record of {length} bytes is shorter than "
-                                         f"its {_MSG_HEAD.size}-byte header")
-                    channel, seq, log, pub = _MSG_HEAD.unpack_from(mm, body)
-                    top.append((channel, seq, log, pub, body + 22, length - 22))
-                elif opcode == Opcode.CHUNK:
-                    last_chunk = self._chunk(pos, body, end)
-                    self.units.append(last_chunk)
-                elif opcode == Opcode.MESSAGE_INDEX:
-                    channel_id = struct.unpack_from("<H", mm, body)[0]
-                    (nbytes,) = struct.unpack_from("<I", mm, body + 2)
-                    if last_chunk is not None and 6 + nbytes <= length:
-                        last_chunk.message_indexes[channel_id] = (body + 6, nbytes // 16)
-                elif opcode == Opcode.METADATA:
-                    self.metadata.append(_read(Metadata, view))
-                elif opcode == Opcode.STATISTICS:
-                    self.statistics = _read(Statistics, view)
-                elif opcode == Opcode.FOOTER:
-                    if mm[end:end + 8] == MAGIC:
-                        self.complete = True
-                    else:
-                        self._truncated(end, "no closing magic after the footer")
-                    break
-            except (struct.error, UnicodeDecodeError, ValueError, McapError) as err:
-                # A record shorter than its fields say, or text that is not UTF-8.
-                self._truncated(pos, f"a corrupt {_OPCODE_NAMES.get(opcode, 'unknown')} record "
-                                     f"({type(err).__name__}: {err})")
+                for pos, opcode, body, end in self._records(pos, size):
+                    k = bisect.bisect_right(offsets, pos)
+                    if k < len(offsets) and offsets[k] < end:
+                        # With an intact summary no record spans a chunk's
+                        # start: this record's length is damaged.
+                        err = _Damaged(f"a {_OPCODE_NAMES.get(opcode, 'unknown')} record whose "
+                                       f"length ({end - body} bytes) runs over the chunk at "
+                                       f"byte {offsets[k]}")
+                        err.pos = pos
+                        raise err
+                    if opcode == Opcode.FOOTER:
+                        if mm[end:end + 8] == MAGIC:
+                            self.complete = True
+                        else:
+                            self._truncated(end, "no closing magic after the footer")
+                        return self._top_level(top)
+                    last_chunk = self._record(pos, opcode, body, end, top, last_chunk, by_offset)
+                    after = end
+                # Fewer than 9 bytes left: no room for a footer.
+                self._truncated(after, "no footer")
                 break
-            pos = end
+            except (_Damaged, struct.error, UnicodeDecodeError, ValueError, McapError) as err:
+                where = getattr(err, "pos", pos)
+                what = (str(err) if isinstance(err, _Damaged) else
+                        f"a corrupt {_OPCODE_NAMES.get(mm[where], 'unknown')} record "
+                        f"({type(err).__name__}: {err})")
+                resume = self._resync(where, what)
+                if resume is None:
+                    break
+                pos, last_chunk = resume, None
+        self._top_level(top)
+
+    def _top_level(self, top: list) -> None:
+        """The messages outside chunks, as one unit."""
         if top:
             arr = np.array(top, dtype=np.int64).reshape(-1, 6)
             unit = Unit(self, offset=int(arr[0, 4]), start_time=int(arr[:, 2].min()),
@@ -197,11 +314,87 @@ class McapFile:
             )
             self.units.append(unit)
 
+    def _record(self, pos, opcode, body, end, top, last_chunk, by_offset):
+        """Take one whole record; returns the chunk its message indexes belong to."""
+        mm = self._mm
+        length = end - body
+        view = memoryview(mm)[body:end]
+        if opcode == Opcode.HEADER:
+            stream = ReadDataStream(BytesIO(bytes(view)))
+            self.profile = stream.read_prefixed_string()
+            self.library = stream.read_prefixed_string()
+        elif opcode == Opcode.SCHEMA:
+            schema = _read(Schema, view)
+            self.schemas[schema.id] = schema
+        elif opcode == Opcode.CHANNEL:
+            channel = _read(Channel, view)
+            self.channels[channel.id] = channel
+        elif opcode == Opcode.MESSAGE:
+            if length < _MSG_HEAD.size:
+                raise ValueError(f"message record of {length} bytes is shorter than "
+                                 f"its {_MSG_HEAD.size}-byte header")
+            channel, seq, log, pub = _MSG_HEAD.unpack_from(mm, body)
+            top.append((channel, seq, log, pub, body + 22, length - 22))
+        elif opcode == Opcode.CHUNK:
+            unit = self._chunk(pos, body, end)
+            ci = by_offset.get(pos)
+            if ci is not None:
+                unit.indexed_channels = frozenset(ci.message_index_offsets)
+            self.units.append(unit)
+            return unit
+        elif opcode == Opcode.MESSAGE_INDEX:
+            if length < 6:
+                raise ValueError(f"message index record of {length} bytes is shorter than "
+                                 "its 6-byte header")
+            channel_id = struct.unpack_from("<H", mm, body)[0]
+            (nbytes,) = struct.unpack_from("<I", mm, body + 2)
+            if last_chunk is not None and 6 + nbytes <= length:
+                last_chunk.message_indexes[channel_id] = (body + 6, nbytes // 16)
+            return last_chunk
+        elif opcode == Opcode.METADATA:
+            self.metadata.append(_read(Metadata, view))
+        elif opcode == Opcode.STATISTICS:
+            self.statistics = _read(Statistics, view)
+        elif opcode == Opcode.DATA_END:
+            return None
+        return last_chunk
+
+    def _resync(self, pos: int, what: str) -> int | None:
+        """After damage at ``pos``: where to go on reading, with a warning naming the loss.
+
+        With an intact summary, reading resumes at the next indexed chunk
+        (or the summary) and only the records between are lost; without
+        one, the rest of the file is.
+        """
+        if self._chunk_index is None:
+            self._truncated(pos, what)
+            return None
+        if pos >= self.summary_start:
+            self.warnings.append(f"{self.path}: the summary section is damaged at byte {pos} "
+                                 f"({what}); every chunk before it was read")
+            return None
+        k = bisect.bisect_right(self._chunk_offsets, pos)
+        resume = self._chunk_offsets[k] if k < len(self._chunk_offsets) else self.summary_start
+        lost = [ci for ci in self._chunk_index if pos <= ci.chunk_start_offset < resume]
+        span = LostSpan(self.path, pos, resume,
+                        min((ci.message_start_time for ci in lost), default=None),
+                        max((ci.message_end_time for ci in lost), default=None), what)
+        self.lost.append(span)
+        held = (f"{len(lost)} chunk(s) of messages are lost" if lost else
+                "no indexed chunk was in them")
+        self.warnings.append(
+            f"{self.path}: damaged record at byte {pos} of {self.size} ({what}); reading "
+            f"resumed at byte {resume} with the summary's chunk index: lost {span.describe()}; "
+            f"{held}, every other chunk was read")
+        return resume
+
     def _chunk(self, pos: int, body: int, end: int) -> Unit:
         mm = self._mm
         start, stop, usize, crc = _CHUNK_HEAD.unpack_from(mm, body)
         p = body + _CHUNK_HEAD.size
         (clen,) = struct.unpack_from("<I", mm, p)
+        if p + 4 + clen + 8 > end:
+            raise ValueError(f"chunk compression name of {clen} bytes runs past its record")
         compression = bytes(mm[p + 4:p + 4 + clen]).decode("utf-8")
         p += 4 + clen
         (dlen,) = _U64.unpack_from(mm, p)
@@ -214,10 +407,14 @@ class McapFile:
     def _truncated(self, pos: int, what: str) -> None:
         self.truncated_at = pos
         lost = self.size - pos
+        last = max((u.end_time for u in self.units if not u.top_level), default=None)
+        if lost:
+            self.lost.append(LostSpan(self.path, pos, self.size, last, None, what))
         self.warnings.append(
             f"{self.path}: damaged or truncated at byte {pos} of {self.size} ({what}); "
             f"the last {lost} bytes could not be read"
             + (", messages in them are lost" if lost else "")
+            + ("" if last is None or not lost else f" (log times after {last} ns)")
             + "; the rest was recovered by scanning (the file has no valid summary)"
         )
 
@@ -232,30 +429,28 @@ class McapFile:
         where = (f"{self.path}: chunk at byte {unit.offset} (log time {unit.start_time}.."
                  f"{unit.end_time} ns)")
         try:
-            if unit.compression == "zstd":
-                data = zstandard.ZstdDecompressor().decompress(
-                    raw, max_output_size=unit.uncompressed_size)
-            elif unit.compression == "lz4":
-                data = lz4.frame.decompress(raw)
-            elif unit.compression == "":
-                data = raw
-            else:
+            if unit.compression not in ("zstd", "lz4", ""):
                 self.warnings.append(f"{where} uses unsupported compression "
                                      f"{unit.compression!r} (supported: zstd, lz4, none); "
                                      "its messages were skipped")
-                unit.bad = True
+                self._lose(unit, "unsupported compression")
                 return None
-        except (zstandard.ZstdError, RuntimeError, ValueError) as err:  # corrupt compressed data
-            self.warnings.append(f"{where} does not decompress ({err}); its messages were "
-                                 "skipped")
-            unit.bad = True
-            return None
-        if len(data) != unit.uncompressed_size or (unit.crc and zlib.crc32(data) != unit.crc):
-            self.warnings.append(f"{where} fails its size or CRC check; its messages were "
-                                 "skipped")
-            unit.bad = True
+            data = _decompress(unit.compression, raw, unit.uncompressed_size)
+            if unit.crc and zlib.crc32(data) != unit.crc:
+                raise _Damaged("fails its CRC check")
+        except (_Damaged, zstandard.ZstdError, RuntimeError, ValueError, MemoryError) as err:
+            # Corrupt compressed data, a size that disagrees, or more than we accept.
+            reason = str(err) if isinstance(err, _Damaged) else f"does not decompress ({err})"
+            self.warnings.append(f"{where} {reason}; its messages were skipped "
+                                 f"(lost bytes {unit.offset}..{unit.data_start + unit.data_length})")
+            self._lose(unit, reason)
             return None
         return data
+
+    def _lose(self, unit: Unit, what: str) -> None:
+        unit.bad = True
+        self.lost.append(LostSpan(self.path, unit.offset, unit.data_start + unit.data_length,
+                                  unit.start_time, unit.end_time, what))
 
     def unit_index(self, unit: Unit, buffer=None) -> MessageIndexArrays | None:
         """Index arrays of a unit's messages (cached); ``None`` for a bad chunk."""
@@ -309,8 +504,7 @@ class McapFile:
             (length,) = unpack_u64(buffer, pos + 1)
             end = pos + 9 + length
             if end > n:
-                self.warnings.append(f"{self.path}: chunk at byte {unit.offset} holds a record "
-                                     f"that runs past its end; the rest of the chunk was skipped")
+                self._lose_rest(unit, rows, "holds a record that runs past its end")
                 break
             try:
                 if opcode == Opcode.MESSAGE and length >= 22:
@@ -324,9 +518,8 @@ class McapFile:
                     self.channels.setdefault(channel_rec.id, channel_rec)
             except (struct.error, UnicodeDecodeError, ValueError, McapError) as err:
                 # Without a chunk CRC (rosbag2's default) nothing else catches this.
-                self.warnings.append(f"{self.path}: chunk at byte {unit.offset} holds a corrupt "
-                                     f"{_OPCODE_NAMES.get(opcode, 'unknown')} record "
-                                     f"({type(err).__name__}); the rest of the chunk was skipped")
+                self._lose_rest(unit, rows, f"holds a corrupt {_OPCODE_NAMES.get(opcode, 'unknown')} "
+                                            f"record ({type(err).__name__})")
                 break
             pos = end
         arr = np.array(rows, dtype=np.int64).reshape(-1, 6)
@@ -336,6 +529,15 @@ class McapFile:
             data_offset=arr[:, 4], data_length=arr[:, 5],
         )
 
+    def _lose_rest(self, unit: Unit, rows: list, what: str) -> None:
+        """The rest of a chunk after a damaged record inside it is lost."""
+        after = rows[-1][2] if rows else unit.start_time
+        span = LostSpan(self.path, unit.offset, unit.data_start + unit.data_length,
+                        after, unit.end_time, what)
+        self.lost.append(span)
+        self.warnings.append(f"{self.path}: chunk at byte {unit.offset} {what}; the rest of the "
+                             f"chunk was skipped (lost log time {after}..{unit.end_time} ns)")
+
     def close(self) -> None:
         mm = getattr(self, "_mm", None)
         if mm is not None:
@@ -344,3 +546,45 @@ class McapFile:
             except BufferError:
                 pass  # a caller still holds a view of the map; it closes with the last view
             self._mm = None
+
+
+def _decompress(compression: str, raw, size: int):
+    """The ``size`` bytes a chunk's data decompress to, never more than we accept.
+
+    Raises
+    ------
+    _Damaged
+        ``size`` exceeds :data:`MAX_CHUNK_BYTES`, the frame declares another
+        size, or the data decompress to another length.
+    """
+    if size > MAX_CHUNK_BYTES:
+        raise _Damaged(f"declares {size} bytes uncompressed, more than the "
+                       f"{MAX_CHUNK_BYTES} accepted per chunk")
+    if compression == "zstd":
+        # With a content size in the frame, zstandard allocates that much
+        # whatever max_output_size says: check it first.
+        declared = zstandard.frame_content_size(raw)
+        if declared not in (-1, size):
+            raise _Damaged(f"holds a zstd frame of {declared} bytes, not the {size} it declares")
+        data = zstandard.ZstdDecompressor().decompress(raw, max_output_size=max(size, 1))
+    elif compression == "lz4":
+        declared = lz4.frame.get_frame_info(raw).get("content_size") or 0
+        if declared not in (0, size):
+            raise _Damaged(f"holds an lz4 frame of {declared} bytes, not the {size} it declares")
+        decompressor = lz4.frame.LZ4FrameDecompressor()
+        data = decompressor.decompress(raw, max_length=size + 1)
+    else:
+        data = raw
+    if len(data) != size:
+        raise _Damaged(f"decompresses to {len(data)} bytes, not the {size} it declares")
+    return data
+
+
+_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"),
+          (stat.S_ISDIR, "a directory"))
+
+
+def file_kind(mode: int) -> str:
+    """``"a FIFO (named pipe)"`` etc. for a ``st_mode`` (for messages)."""
+    return next((name for test, name in _KINDS if test(mode)), "not a regular file")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import heapq
 import os
+import stat
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
@@ -18,22 +19,51 @@ import yaml
 
 from crane_twin.errors import BagError
 
-from .mcapfile import McapFile, MessageIndexArrays, Unit
+from .mcapfile import LostSpan, McapFile, MessageIndexArrays, Unit, file_kind
 from .writer import CRANE_TWIN_RECORD, ROSBAG2_RECORD, decode_crane_twin_metadata
 
 #: Decompressed chunks kept in memory per reader [B]; chunks beyond are re-read.
 CHUNK_CACHE_BYTES = 512 * 1024 * 1024
 
 
+def _kind(path: Path) -> int | None:
+    """``st_mode`` of ``path`` (following links), ``None`` if it does not exist."""
+    try:
+        return os.stat(path).st_mode
+    except OSError:
+        return None
+
+
+def _regular_mcaps(paths: Iterable[Path], warnings: list[str]) -> list[Path]:
+    """The regular files of ``paths``; a FIFO or device among them is skipped with a warning
+    (opening one would block or never end)."""
+    out = []
+    for p in paths:
+        mode = _kind(p)
+        if mode is not None and not stat.S_ISREG(mode):
+            warnings.append(f"{p} is {file_kind(mode)}, not a regular file; it was not read")
+        else:
+            out.append(p)
+    return out
+
+
 def _bag_files(path: Path, warnings: list[str]) -> tuple[list[Path], dict | None]:
     """The ``.mcap`` files of a bag and its ``metadata.yaml`` content (or None)."""
-    if path.is_file():
-        return [path], None
-    if not path.is_dir():
+    mode = _kind(path)
+    if mode is None:
         raise BagError(f"bag {str(path)!r} does not exist")
+    if stat.S_ISREG(mode):
+        return [path], None
+    if not stat.S_ISDIR(mode):
+        raise BagError(f"bag {str(path)!r} is {file_kind(mode)}, not a regular .mcap file or "
+                       "a bag directory")
     info = None
     yaml_path = path / "metadata.yaml"
-    if yaml_path.is_file():
+    yaml_mode = _kind(yaml_path)
+    if yaml_mode is not None and not stat.S_ISREG(yaml_mode):
+        warnings.append(f"{yaml_path} is {file_kind(yaml_mode)}, not a regular file; the "
+                        ".mcap files of the directory are read instead")
+    elif yaml_mode is not None:
         try:
             doc = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
             info = doc["rosbag2_bagfile_information"]
@@ -60,14 +90,18 @@ def _bag_files(path: Path, warnings: list[str]) -> tuple[list[Path], dict | None
             names = []
         for name in names:
             candidate = path / Path(name).name
-            if candidate.is_file():
+            mode = _kind(candidate)
+            if mode is not None and not stat.S_ISREG(mode):
+                warnings.append(f"{path}: metadata.yaml lists {name}, which is "
+                                f"{file_kind(mode)}, not a regular file; its messages are lost")
+            elif mode is not None:
                 files.append(candidate)
             else:
                 warnings.append(f"{path}: metadata.yaml lists {name}, which is missing; its "
                                 "messages are lost")
         if files:
             return files, info
-    files = sorted(path.glob("*.mcap"))
+    files = _regular_mcaps(sorted(path.glob("*.mcap")), warnings)
     if not files:
         raise BagError(f"bag directory {path} holds no .mcap file")
     return files, info
@@ -96,6 +130,7 @@ class BagReader:
         self._mcaps: list[McapFile] = []
         self._cache: dict[int, Any] = {}
         self._cache_bytes = 0
+        self._crane_twin: dict[str, Any] | None = None
         try:
             for file in self.files:
                 self._mcaps.append(McapFile(file, self.warnings))
@@ -173,6 +208,11 @@ class BagReader:
         return self._mcaps[0].library if self._mcaps else ""
 
     @property
+    def lost_spans(self) -> list[LostSpan]:
+        """What of the files could not be read: bytes and log times (grows as chunks are read)."""
+        return [span for mf in self._mcaps for span in mf.lost]
+
+    @property
     def complete(self) -> bool:
         """Whether every file ended with its footer (i.e. was closed by its writer)."""
         return all(mf.complete for mf in self._mcaps)
@@ -181,7 +221,11 @@ class BagReader:
     def crane_twin(self) -> dict[str, Any] | None:
         """Our ``crane_twin`` record with JSON values decoded (``parameters`` → dict)."""
         record = self.metadata.get(CRANE_TWIN_RECORD)
-        return None if record is None else decode_crane_twin_metadata(record)
+        if record is None:
+            return None
+        if self._crane_twin is None:
+            self._crane_twin = decode_crane_twin_metadata(record, self.warnings)
+        return self._crane_twin
 
     @property
     def rosbag2_info(self) -> dict[str, Any] | None:

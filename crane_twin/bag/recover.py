@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 from crane_twin.errors import BagError
@@ -86,7 +87,9 @@ def _as_version_9(topic: str, metadata, warnings: list[str]) -> dict[str, str]:
     out = dict(metadata)
     text = out.get("offered_qos_profiles", "")
     profiles = parse_qos_yaml(text)
-    if profiles:
+    if profiles and not all(isinstance(p, Mapping) for p in profiles):
+        warnings.append(f"{topic}: offered_qos_profiles copied unchanged, not a list of QoS profiles")
+    elif profiles:
         try:
             out["offered_qos_profiles"] = qos_profiles_yaml(profiles)
         except (ValueError, TypeError, KeyError) as err:

@@ -112,17 +112,40 @@ def crane_twin_metadata(metadata: Mapping[str, Any] | None) -> dict[str, str]:
     return out
 
 
-def decode_crane_twin_metadata(record: Mapping[str, str]) -> dict[str, Any]:
-    """Inverse of :func:`crane_twin_metadata` (without the ``json_keys`` key)."""
+#: Longest JSON value of our record decoded [characters]; ours are a few kB
+#: (the run's parameter files), so a longer one is not ours and is left out.
+MAX_JSON_CHARS = 4 * 1024 * 1024
+
+
+def decode_crane_twin_metadata(record: Mapping[str, str],
+                               warnings: list[str] | None = None) -> dict[str, Any]:
+    """Inverse of :func:`crane_twin_metadata` (without the ``json_keys`` key).
+
+    A JSON value longer than :data:`MAX_JSON_CHARS` or nested too deeply
+    for the parser (a hostile or damaged record) is left out, with a
+    sentence in ``warnings``; text that is not JSON is kept as the string.
+    """
     json_keys = set(filter(None, record.get(JSON_KEYS, "").split(",")))
     out: dict[str, Any] = {}
     for key, value in record.items():
         if key == JSON_KEYS:
             continue
-        try:
-            out[key] = json.loads(value) if key in json_keys else value
-        except ValueError:
+        if key not in json_keys:
             out[key] = value
+            continue
+        problem = None
+        if len(value) > MAX_JSON_CHARS:
+            problem = f"is {len(value)} characters long (at most {MAX_JSON_CHARS} are read)"
+        else:
+            try:
+                out[key] = json.loads(value)
+            except RecursionError:
+                problem = "is nested too deeply to parse"
+            except ValueError:
+                out[key] = value
+        if problem and warnings is not None:
+            warnings.append(f"the bag's crane_twin metadata value {key!r} {problem}; it was "
+                            "ignored")
     return out
 
 
