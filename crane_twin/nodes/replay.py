@@ -11,6 +11,7 @@ Publishers are reliable and volatile (keep last, depth 1000): a reliable
 publisher matches both reliable and best-effort subscriptions.
 """
 import importlib
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -23,27 +24,57 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from crane_twin.report.analysis import open_input
+from crane_twin.bag.msgdefs import share_directories
 from crane_twin.bag.rosbag2_meta import parse_qos_yaml
 from crane_twin.errors import BagError, ConfigError
 
 CLOCK_TOPIC = "/clock"
 
 
+#: A ROS 2 message type name as rosidl allows it (REP 144 package names,
+#: CamelCase type names): the only form whose module is ever imported.
+_INTERFACE_NAME = re.compile(r"([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)")
+_SHORT_NAME = re.compile(r"([a-z][a-z0-9_]*)/([A-Z][A-Za-z0-9]*)")
+
+
+def _installed_interface_package(package):
+    """Whether ``package`` is registered in the ament index as a rosidl interface package."""
+    return any((share / "ament_index" / "resource_index" / "rosidl_interfaces" / package).is_file()
+               for share in share_directories())
+
+
 def message_class(type_name):
     """The Python class of ``pkg/msg/Type`` (needed to create a publisher).
+
+    The name comes from the bag, so nothing is imported unless it is a valid
+    ROS name of the ``pkg/msg/Type`` form whose package is an installed
+    interface package (in the ament index) and the class is a generated
+    message type.
 
     Raises
     ------
     BagError
-        If the interface package is not installed.
+        The name is not of that form, or the package or type is not installed.
     """
-    parts = type_name.split("/")
-    package, name = parts[0], parts[-1]
+    match = None
+    if isinstance(type_name, str):
+        match = _INTERFACE_NAME.fullmatch(type_name) or _SHORT_NAME.fullmatch(type_name)  # pkg/Type too
+    if match is None:
+        raise BagError(f"cannot replay type {type_name!r}: not a ROS 2 message type name of the form "
+                       "pkg/msg/Type (lower-case package, CamelCase type)")
+    package, name = match.groups()
+    if not _installed_interface_package(package):
+        raise BagError(f"cannot replay type {type_name}: {package} is not an installed ROS interface "
+                       "package (install it)")
     try:
-        return getattr(importlib.import_module(f"{package}.msg"), name)
+        cls = getattr(importlib.import_module(f"{package}.msg"), name)
     except (ImportError, AttributeError):
         raise BagError(f"cannot replay type {type_name}: its Python interface {package}.msg.{name} "
                        "is not installed (install the ROS interface package)") from None
+    if not isinstance(cls, type) or not hasattr(cls, "_TYPE_SUPPORT"):
+        raise BagError(f"cannot replay type {type_name}: {package}.msg.{name} is not a generated "
+                       "message type")
+    return cls
 
 
 # A reliable keep-last writer overwrites samples its readers have not yet
@@ -111,8 +142,21 @@ class ReplayNode(Node):
         if unknown:
             raise BagError(f"topic(s) {', '.join(unknown)} not in {bag_path}; the bag has: "
                            f"{', '.join(sorted(available)) or '(no topics)'}")
-        self.topic_publishers = {
-            t: self.create_publisher(message_class(available[t]), t, self.recorded_qos(t)) for t in wanted}
+        self.topic_publishers = {}
+        for topic in wanted:
+            try:
+                cls = message_class(available[topic])
+            except BagError as error:
+                if options.topics:  # asked for by name: an error
+                    raise
+                # The bag names the type: one that cannot be trusted is an
+                # unsupported topic, not the end of the replay.
+                self.reader.warnings.append(f"{topic} not replayed: {error}")
+                continue
+            self.topic_publishers[topic] = self.create_publisher(cls, topic, self.recorded_qos(topic))
+        if not self.topic_publishers:
+            raise BagError(f"no topic of {bag_path} can be replayed: "
+                           + "; ".join(w for w in self.reader.warnings if " not replayed: " in w))
         self.clock_publisher = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.published = 0
         self.lateness_sum_s = 0.0  # sum over messages of (publish call - scheduled time) [s]
@@ -123,7 +167,13 @@ class ReplayNode(Node):
         reliability and durability its recorded publishers offered (so a
         latched topic stays latched), reliable and volatile if the bag does
         not say; a deep keep-last history so bursts are not dropped."""
-        offers = parse_qos_yaml(self.reader.channel_metadata(topic).get("offered_qos_profiles", ""))
+        text = self.reader.channel_metadata(topic).get("offered_qos_profiles", "")
+        offers = parse_qos_yaml(text)
+        if not all(isinstance(o, dict) for o in offers):
+            # The bag's text: a list of anything but profiles says nothing usable.
+            self.reader.warnings.append(f"{topic}: offered_qos_profiles {text[:80]!r} is not a list of "
+                                        "QoS profiles; published reliable and volatile")
+            offers = []
         qos = QoSProfile(depth=REPLAY_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         if offers and all(o.get("reliability") == "best_effort" for o in offers):
             qos.reliability = ReliabilityPolicy.BEST_EFFORT

@@ -1,0 +1,80 @@
+"""``crane-twin replay`` on bag-controlled fields it must not trust.
+
+Schema names and QoS text come from the file: only a valid ``pkg/msg/Type``
+of an installed interface package is ever imported; anything else is an
+unsupported topic (warning, exit 1), or an error naming it when asked for by
+``--topic``.
+"""
+import os
+import subprocess
+import sys
+
+import pytest
+
+pytest.importorskip("rclpy")
+from rclpy.serialization import serialize_message  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+
+from crane_twin.errors import BagError  # noqa: E402
+from crane_twin.nodes.replay import message_class  # noqa: E402
+
+CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
+
+
+@pytest.mark.parametrize("name", ["../x/msg/Imu", "", "os/msg/Path", "antigravity/msg/X", "sensor_msgs/msg/_imu",
+                                  "sensor_msgs/msg/Nope", "sensor_msgs/srv/SetCameraInfo", "Sensor_msgs/msg/Imu",
+                                  "sensor_msgs/msg/Imu\n", "crane_twin/msg/Imu"])
+def test_only_installed_interface_types_are_imported(name):
+    with pytest.raises(BagError, match="cannot replay type"):
+        message_class(name)
+
+
+def test_valid_names_give_the_generated_class():
+    assert message_class("sensor_msgs/msg/Imu") is Imu
+    assert message_class("sensor_msgs/Imu") is Imu
+
+
+@pytest.fixture
+def hostile_bag(tmp_path):
+    from mcap.writer import Writer
+
+    path = tmp_path / "hostile.mcap"
+    data = serialize_message(Imu())
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start(profile="ros2", library="test")
+        imu = writer.register_schema("sensor_msgs/msg/Imu", "ros2msg", b"")
+        evil = writer.register_schema("../x/msg/Imu", "ros2msg", b"")
+        foreign = writer.register_schema("os/msg/Path", "ros2msg", b"")
+        channels = [writer.register_channel("/good", "cdr", imu, {"offered_qos_profiles": "[1, 2]"}),
+                    writer.register_channel("/evil", "cdr", evil, {}),
+                    writer.register_channel("/noschema", "cdr", 0, {}),
+                    writer.register_channel("/foreign", "cdr", foreign, {"offered_qos_profiles": "- 3\n"})]
+        for k in range(5):
+            for channel in channels:
+                writer.add_message(channel, 1_000_000_000 + k * 1_000_000, data, 1_000_000_000 + k * 1_000_000)
+        writer.finish()
+    return path
+
+
+def _replay(bag, *options):
+    return subprocess.run([sys.executable, "-c", CLI, "replay", str(bag), "--rate", "10", *options],
+                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+
+
+def test_untrusted_topics_are_skipped_with_a_warning(hostile_bag):
+    proc = _replay(hostile_bag)
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "replayed 5 messages on 1 topic(s)" in proc.stdout
+    for topic in ("/evil", "/noschema", "/foreign"):
+        assert f"warning: {topic} not replayed: cannot replay type" in proc.stderr
+    assert "/good: offered_qos_profiles '[1, 2]' is not a list of QoS profiles" in proc.stderr
+
+
+def test_an_untrusted_topic_asked_for_is_one_error_line(hostile_bag):
+    proc = _replay(hostile_bag, "--topic", "/evil")
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "crane-twin replay: error: cannot replay type '../x/msg/Imu': not a ROS 2 message type name of the "
+        "form pkg/msg/Type (lower-case package, CamelCase type)"]
