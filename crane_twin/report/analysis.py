@@ -38,6 +38,7 @@ class LocationRecord:
     values: np.ndarray
     time_base: str
     axes: str = ""
+    log_ns: np.ndarray | None = None  # (N,) int64 log times [ns], for lost spans
 
 
 @dataclass
@@ -117,7 +118,7 @@ def read_locations(reader, channels):
     """
     topics = reader.topics()
     records, notes = [], []
-    skipped = []
+    skipped, unreadable = [], []
     for channel in channels:
         if channel.topic not in topics:
             if channel.explicit:
@@ -127,11 +128,21 @@ def read_locations(reader, channels):
         vectors = read_vectors(reader, channel.topic)
         if vectors.values.shape[0] == 0:
             notes.append(f"{channel.topic} holds no readable message; {channel.location} skipped")
+            unreadable.append(channel.topic)
             continue
         times, base = choose_time_base(vectors.stamps_ns, vectors.log_ns)
-        values = vectors.values @ channel.rotation.T
-        records.append(LocationRecord(channel.location, channel.topic, topics[channel.topic], times, values, base,
-                                      channel.axes_text))
+        keep, note = distinct_times(times, channel.topic, base)
+        if note:
+            notes.append(note)
+        values = vectors.values[keep] @ channel.rotation.T
+        records.append(LocationRecord(channel.location, channel.topic, topics[channel.topic], times[keep], values,
+                                      base, channel.axes_text, vectors.log_ns[keep]))
+    if not records and unreadable:
+        counts = reader.message_counts()
+        held = ", ".join(f"{t} ({topics[t]}, {counts.get(t, 0)} messages)" for t in unreadable)
+        why = f" ({reader.warnings[-1]})" if reader.warnings else ""
+        raise BagError(f"the messages of {held} in {reader.path} could not be decoded{why}; "
+                       f"nothing is left to evaluate")
     if not records:
         listing = ", ".join(f"{t} ({ty})" for t, ty in sorted(topics.items())) or "(no topics)"
         wanted = ", ".join(c.topic for c in channels)
@@ -142,6 +153,34 @@ def read_locations(reader, channels):
         notes.append("no topic for " + ", ".join(f"{c.location} ({c.topic})" for c in skipped)
                      + "; those locations are not in the report")
     return records, notes
+
+
+def distinct_times(times_ns, topic, base):
+    """Which samples to keep so that times strictly increase, and a note if any were dropped.
+
+    Samples come in log-time order, so the time base never decreases
+    (header stamps that do are replaced by log time, :func:`choose_time_base`);
+    it can repeat, and a rate needs distinct times: of samples with one
+    time the first is kept.
+
+    Returns
+    -------
+    keep : ndarray (N,) bool
+    note : str or None
+    """
+    keep = np.ones(times_ns.size, dtype=bool)
+    if times_ns.size > 1:
+        keep[1:] = np.diff(times_ns) > 0
+    if keep.all():
+        return keep, None
+    first = int(np.argmin(keep))
+    if np.any(np.diff(times_ns) < 0):  # not from a BagReader: times out of order
+        bad = int(np.argmax(np.diff(times_ns) < 0)) + 1
+        raise SignalError(f"{topic}: sample times ({base}) decrease at message {bad} "
+                          f"({times_ns[bad]} ns after {times_ns[bad - 1]} ns)")
+    return keep, (f"{topic}: {int((~keep).sum())} message(s) repeat the time ({base}) of the one before, "
+                  f"the first at {int(times_ns[first])} ns (message {first}); only the first of each "
+                  f"time was kept")
 
 
 def own_rate(times_ns):
@@ -251,28 +290,17 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
     Analysis
     """
     from crane_twin.comfort.evaluator import BATCH_BLOCK, ComfortEvaluator
-    from crane_twin.comfort.timebase import MAX_GAP_S, regularize
+    from crane_twin.comfort.timebase import MAX_GAP_S
 
     max_gap_s = MAX_GAP_S if max_gap_s is None else max_gap_s
     channels = build_channels() if channels is None else channels
     with open_input(path) as reader:
+        instant = recorded_report_instant(reader.crane_twin) if recorded_end and end_s is None else None
         records, notes = read_locations(reader, channels)
         bag_warnings = list(reader.warnings)
-        instant = recorded_report_instant(reader.crane_twin) if recorded_end and end_s is None else None
+        lost = reader.lost_spans
     fs = float(sample_rate_hz or max(own_rate(r.times_ns) for r in records))
-    regular, resampled, gaps = {}, {}, {}
     warnings = bag_warnings + notes
-    for r in records:
-        seconds = (r.times_ns - r.times_ns[0]) * 1e-9
-        _fs, values, handling = regularize(seconds, r.values, fs, max_gap_s=max_gap_s)
-        regular[r.location] = np.asarray(values, dtype=float)
-        resampled[r.location] = regular[r.location].shape[0] != r.values.shape[0] or bool(handling)
-        gaps[r.location] = find_gaps(seconds, own_rate(r.times_ns))
-        warnings += [f"{r.location} ({r.topic}): {h.removeprefix('warning: ')}" for h in handling]
-    signals, common_start_s, dropped = common_window(records, regular, fs)
-    if max(dropped.values()) > 1:
-        warnings.append(f"records cut to the {next(iter(signals.values())).shape[0] / fs:.3f} s all locations "
-                        f"cover (samples dropped: {dropped})")
     window = "options --start/--end" if start_s is not None or end_s is not None else "whole record"
     if instant is not None:
         # The node takes samples stamped up to the instant: to the last grid
@@ -285,20 +313,59 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
             # A truncated bag: say where the data really end.
             window = (f"to t = {last_ns * 1e-9:.3f} s, the end of the readable record "
                       f"(the report instant t = {instant.t_s:g} s, {instant.reason}, lies beyond it)")
-    if start_s is not None or end_s is not None:
-        signals = time_window(signals, fs, start_s, end_s)
-    # The evaluator fed in blocks is exactly crane_twin.comfort.evaluate (and
-    # the online node's arithmetic); it also hands back the weighted signals.
-    evaluator = ComfortEvaluator(fs, standard, tuple(signals))
-    n = next(iter(signals.values())).shape[0]
-    weighted_blocks = []
-    for begin in range(0, n, BATCH_BLOCK):
-        block = evaluator.update_all({loc: v[begin:begin + BATCH_BLOCK] for loc, v in signals.items()})
-        if keep_weighted:
-            weighted_blocks.append({loc: np.array(w) for loc, w in block.items()})
+    breaks = lost_breaks(records, lost)
+    origin_ns = max(int(r.times_ns[0]) for r in records)
+    if breaks:
+        periods = split_at_breaks(window_records(records, start_s, end_s), breaks)
+    else:
+        periods = [records]
+    evaluator, signal_parts, weighted_blocks, evaluated = None, [], [], []
+    resampled, gaps, common_start_s = {}, {}, None
+    for number, period in enumerate(periods):
+        try:
+            signals, start, period_resampled, period_gaps = _regular_period(period, fs, max_gap_s, warnings)
+        except SignalError as error:
+            if not breaks or "overlap" not in str(error):
+                raise
+            warnings.append(f"intact period {number + 1} of {len(periods)} "
+                            f"({_period_span(period, origin_ns)}) was not evaluated: {error}")
+            continue
+        if not breaks and (start_s is not None or end_s is not None):
+            signals = time_window(signals, fs, start_s, end_s)
+        if evaluator is None:
+            evaluator = ComfortEvaluator(fs, standard, tuple(signals))
+        n = next(iter(signals.values())).shape[0]
+        # One evaluator for every period: its sums of squares and fourth powers
+        # add over them (RMS by energy, VDV by fourth powers, ISO 2631-1 for an
+        # exposure of several periods), and the weighting filters run on from
+        # the last sample before a lost span (a fresh start would add a
+        # start-up transient to every period).
+        for begin in range(0, n, BATCH_BLOCK):
+            # The evaluator fed in blocks is exactly crane_twin.comfort.evaluate
+            # (and the online node's arithmetic); it also hands back the weighted signals.
+            block = evaluator.update_all({loc: v[begin:begin + BATCH_BLOCK] for loc, v in signals.items()})
+            if keep_weighted:
+                weighted_blocks.append({loc: np.array(w) for loc, w in block.items()})
+        common_start_s = start if common_start_s is None else common_start_s
+        for loc in signals:
+            resampled[loc] = resampled.get(loc, False) or period_resampled[loc]
+            gaps.setdefault(loc, []).extend(period_gaps[loc])
+        signal_parts.append(signals)
+        evaluated.append((_period_span(period, origin_ns), n / fs))
+    if evaluator is None:
+        raise SignalError("no intact period of the record holds all locations: "
+                          + "; ".join(w for w in warnings if w.startswith("intact period")))
     report = evaluator.report()
-    weighted = ({loc: np.concatenate([b[loc] for b in weighted_blocks]) for loc in signals}
+    locations = tuple(signal_parts[0])
+    signals = {loc: np.concatenate([part[loc] for part in signal_parts]) for loc in locations}
+    weighted = ({loc: np.concatenate([b[loc] for b in weighted_blocks]) for loc in locations}
                 if keep_weighted else None)
+    if breaks:
+        warnings.append(f"the record was evaluated in {len(evaluated)} intact period(s) "
+                        f"({', '.join(f'{span}: {d:.3f} s' for span, d in evaluated)}) joined as ISO 2631-1 "
+                        f"combines an exposure of several periods (RMS by energy, VDV by fourth powers, MTVV "
+                        f"and peaks by maximum); nothing was interpolated across the lost span(s), which "
+                        f"count in no index and not in the duration")
     report["source"] = {
         "bag": str(path),
         "start_s": common_start_s,
@@ -309,14 +376,120 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
             r.location: {
                 "topic": r.topic, "type": r.type_name, "messages": int(r.times_ns.size),
                 "time_base": r.time_base, "axes": r.axes or "identity",
-                "resampled": bool(resampled[r.location]),
-                "gaps": gaps[r.location],
+                "resampled": bool(resampled.get(r.location, False)),
+                "gaps": gaps.get(r.location, []),
             }
             for r in records
         },
+        "lost": [{"file": str(span.file), "bytes": [span.start_byte, span.end_byte],
+                  "log_time_ns": [span.start_ns, span.end_ns], "what": span.what} for span in lost],
+        "periods": [{"span": span, "duration_s": d} for span, d in evaluated] if breaks else None,
         "warnings": warnings,
     }
-    return Analysis(str(path), report, signals, fs, warnings, partial=bool(bag_warnings), weighted=weighted)
+    return Analysis(str(path), report, signals, fs, warnings, partial=bool(bag_warnings or lost),
+                    weighted=weighted)
+
+
+def _regular_period(records, fs, max_gap_s, warnings):
+    """Regularise one period's records to ``fs`` and cut them to the span all cover.
+
+    Returns
+    -------
+    signals, common_start_s, resampled, gaps
+        As :func:`common_window`; per location whether it was resampled, and its gaps.
+    """
+    from crane_twin.comfort.timebase import regularize
+
+    regular, resampled, gaps = {}, {}, {}
+    for r in records:
+        seconds = (r.times_ns - r.times_ns[0]) * 1e-9
+        _fs, values, handling = regularize(seconds, r.values, fs, max_gap_s=max_gap_s)
+        regular[r.location] = np.asarray(values, dtype=float)
+        resampled[r.location] = regular[r.location].shape[0] != r.values.shape[0] or bool(handling)
+        gaps[r.location] = find_gaps(seconds, own_rate(r.times_ns))
+        warnings += [f"{r.location} ({r.topic}): {h.removeprefix('warning: ')}" for h in handling]
+    signals, common_start_s, dropped = common_window(records, regular, fs)
+    if max(dropped.values()) > 1:
+        warnings.append(f"records cut to the {next(iter(signals.values())).shape[0] / fs:.3f} s all locations "
+                        f"cover (samples dropped: {dropped})")
+    return signals, common_start_s, resampled, gaps
+
+
+def lost_breaks(records, lost):
+    """Log-time cut points [ns] of the lost spans that fall between two samples of a record.
+
+    A lost span (a damaged chunk or record, :attr:`BagReader.lost_spans`)
+    whose log times lie between two samples that are further apart than
+    ``GAP_FACTOR`` record intervals is a break: the record is evaluated in
+    the intact periods on either side of it.  A span at the end (truncation)
+    or one that held none of the records' messages is no break.
+
+    Returns
+    -------
+    list of int
+        Sorted start log times [ns] of the breaks.
+    """
+    from crane_twin.comfort.timebase import GAP_FACTOR
+
+    cuts = set()
+    for span in lost:
+        if span.start_ns is None:
+            continue
+        for r in records:
+            log = r.log_ns
+            i = int(np.searchsorted(log, span.start_ns, side="left")) - 1
+            if i < 0 or i + 1 >= log.size:
+                continue
+            step = float(np.median(np.diff(r.times_ns)))
+            if r.times_ns[i + 1] - r.times_ns[i] > GAP_FACTOR * step:
+                cuts.add(int(span.start_ns))
+                break
+    return sorted(cuts)
+
+
+def window_records(records, start_s, end_s):
+    """Samples from ``start_s`` to ``end_s`` [s] after the first sample all records cover."""
+    if start_s is None and end_s is None:
+        return records
+    first = max(int(r.times_ns[0]) for r in records)
+    out = []
+    for r in records:
+        rel = (r.times_ns - first) * 1e-9
+        keep = np.ones(rel.size, dtype=bool)
+        if start_s is not None:
+            keep &= rel >= start_s - 1e-9
+        if end_s is not None:
+            keep &= rel < end_s - 1e-9
+        out.append(_subset(r, keep))
+    if not all(r.times_ns.size >= 2 for r in out):
+        raise ConfigError(f"time window --start {start_s} --end {end_s} s selects no data of the record")
+    return out
+
+
+def split_at_breaks(records, cuts):
+    """The records cut into periods at the log times ``cuts`` [ns]; periods some
+    location has fewer than 2 samples of are left out."""
+    periods = []
+    for k in range(len(cuts) + 1):
+        period = []
+        for r in records:
+            number = np.searchsorted(cuts, r.log_ns, side="left")
+            period.append(_subset(r, number == k))
+        if all(r.times_ns.size >= 2 for r in period):
+            periods.append(period)
+    return periods
+
+
+def _subset(record, keep):
+    return LocationRecord(record.location, record.topic, record.type_name, record.times_ns[keep],
+                          record.values[keep], record.time_base, record.axes, record.log_ns[keep])
+
+
+def _period_span(records, origin_ns):
+    """``t = a..b s`` of a period, after ``origin_ns`` (the record's first common sample)."""
+    first = max(int(r.times_ns[0]) for r in records)
+    last = min(int(r.times_ns[-1]) for r in records)
+    return f"t = {(first - origin_ns) * 1e-9:.3f}..{(last - origin_ns) * 1e-9:.3f} s"
 
 
 def write_analysis(analysis, directory, plots=True, title=None):
@@ -366,5 +539,6 @@ def write_plots(analysis, directory):
     return figures
 
 
-__all__ = ["Analysis", "BAG_FORMS", "analyze_bag", "open_input", "choose_time_base", "common_window", "find_gaps", "own_rate",
-           "read_locations", "write_analysis"]
+__all__ = ["Analysis", "BAG_FORMS", "analyze_bag", "open_input", "choose_time_base", "common_window",
+           "distinct_times", "find_gaps", "lost_breaks", "own_rate", "read_locations", "split_at_breaks",
+           "window_records", "write_analysis"]
