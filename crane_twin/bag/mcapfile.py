@@ -193,6 +193,10 @@ class McapFile:
                 buffer = self.unit_buffer(unit)
                 if buffer is not None:
                     unit.index = self._walk(unit, buffer)
+                    if unit.index.log_time.size:
+                        # A damaged header's start time would put the chunk's
+                        # messages out of order in the merge: take the true one.
+                        unit.start_time = min(unit.start_time, int(unit.index.log_time.min()))
 
     # -- scanning --------------------------------------------------------
     def _records(self, pos: int, stop: int):
@@ -340,6 +344,10 @@ class McapFile:
             ci = by_offset.get(pos)
             if ci is not None:
                 unit.indexed_channels = frozenset(ci.message_index_offsets)
+                # The CRC covers the chunk's data, not its header: the reader's
+                # merge in log-time order needs true start times, and the
+                # summary's agree with the chunk index it was checked with.
+                unit.start_time, unit.end_time = ci.message_start_time, ci.message_end_time
             self.units.append(unit)
             return unit
         elif opcode == Opcode.MESSAGE_INDEX:
@@ -367,8 +375,19 @@ class McapFile:
         one, the rest of the file is.
         """
         if self._chunk_index is None:
-            self._truncated(pos, what)
-            return None
+            resume = self._find_chunk(pos + 1)
+            if resume is None:
+                self._truncated(pos, what)
+                return None
+            last = max((u.end_time for u in self.units if not u.top_level), default=None)
+            next_start = _CHUNK_HEAD.unpack_from(self._mm, resume + 9)[0]
+            span = LostSpan(self.path, pos, resume, last, next_start, what)
+            self.lost.append(span)
+            self.warnings.append(
+                f"{self.path}: damaged record at byte {pos} of {self.size} ({what}); the file has no "
+                f"valid summary, so reading resumed at byte {resume}, the next record with a chunk's "
+                f"signature: lost {span.describe()}")
+            return resume
         if pos >= self.summary_start:
             self.warnings.append(f"{self.path}: the summary section is damaged at byte {pos} "
                                  f"({what}); every chunk before it was read")
@@ -387,6 +406,31 @@ class McapFile:
             f"resumed at byte {resume} with the summary's chunk index: lost {span.describe()}; "
             f"{held}, every other chunk was read")
         return resume
+
+    def _find_chunk(self, pos: int) -> int | None:
+        """Offset of the first record from ``pos`` that has every mark of a chunk, else ``None``.
+
+        Without a summary this is the only way past a damaged record: the
+        chunk opcode, a length inside the file, start <= end, a size we
+        accept, a known compression name and a data length that ends the
+        record exactly (a chance match in other bytes is below 2^-40; the
+        chunk's CRC then checks its content).
+        """
+        mm, size = self._mm, self.size
+        names = {0: b"", 3: b"lz4", 4: b"zstd"}
+        while True:
+            pos = mm.find(b"\x06", pos, size - 64)  # room for the fields read below
+            if pos < 0:
+                return None
+            (length,) = _U64.unpack_from(mm, pos + 1)
+            start, stop, usize, _crc = _CHUNK_HEAD.unpack_from(mm, pos + 9)
+            p = pos + 9 + _CHUNK_HEAD.size
+            (clen,) = struct.unpack_from("<I", mm, p)
+            if pos + 9 + length <= size and start <= stop and usize <= MAX_CHUNK_BYTES \
+                    and clen in names and mm[p + 4:p + 4 + clen] == names[clen] \
+                    and _U64.unpack_from(mm, p + 4 + clen)[0] == length - _CHUNK_HEAD.size - 12 - clen:
+                return pos
+            pos += 1
 
     def _chunk(self, pos: int, body: int, end: int) -> Unit:
         mm = self._mm
