@@ -473,3 +473,20 @@ def test_without_summary_a_damaged_length_resumes_at_the_next_chunk(recording, t
     assert "no valid summary, so reading resumed at byte " + str(chunks[9].chunk_start_offset) in warnings[0]
     assert (lost[0].start_byte, lost[0].end_byte) == (ci.chunk_start_offset, chunks[9].chunk_start_offset)
     assert "truncated at byte" in warnings[-1]
+
+
+def test_damage_in_the_summary_section_loses_no_message(recording, tmp_path):
+    """A flipped byte in the summary: its CRC fails, the data are read by scanning, and the
+    warning says that only the summary was damaged."""
+    data, chunks, messages = recording
+    path = tmp_path / "summary.mcap"
+    damaged = bytearray(data)
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 20)
+    statistics = next(pos for pos, op, _n in records(data) if pos >= summary_start and op == 0x0B)
+    damaged[statistics + 1:statistics + 9] = struct.pack("<Q", 2**62)
+    path.write_bytes(bytes(damaged))
+    got, warnings, lost = read_everything(path)
+    assert got == messages and not lost
+    assert warnings == [f"{path}: damaged or truncated at byte {statistics} of {len(data)}, in the summary "
+                        f"section (an incomplete statistics record of {2**62} bytes); every chunk before it "
+                        "was read, no message is lost"]

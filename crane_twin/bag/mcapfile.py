@@ -175,6 +175,7 @@ class McapFile:
         self.complete = False  # footer and closing magic present
         self.truncated_at: int | None = None
         self.summary_start: int | None = None
+        self._data_end: int | None = None  # offset of the DataEnd record, once read
         self._ci_at: dict[int, ChunkIndex] = {}
         self._chunk_index = self._read_summary()
         self._chunk_offsets = [ci.chunk_start_offset for ci in self._chunk_index or ()]
@@ -364,6 +365,7 @@ class McapFile:
         elif opcode == Opcode.STATISTICS:
             self.statistics = _read(Statistics, view)
         elif opcode == Opcode.DATA_END:
+            self._data_end = pos
             return None
         return last_chunk
 
@@ -372,8 +374,16 @@ class McapFile:
 
         With an intact summary, reading resumes at the next indexed chunk
         (or the summary) and only the records between are lost; without
-        one, the rest of the file is.
+        one, at the next record with a chunk's signature, else the rest of
+        the file is lost.  Damage past the data section loses no message.
         """
+        if self._data_end is not None and pos > self._data_end \
+                or self._chunk_index is not None and pos >= self.summary_start:
+            # Past the data section: only the summary (an index of what was read) is lost.
+            self.warnings.append(f"{self.path}: damaged or truncated at byte {pos} of {self.size}, in "
+                                 f"the summary section ({what}); every chunk before it was read, "
+                                 "no message is lost")
+            return None
         if self._chunk_index is None:
             resume = self._find_chunk(pos + 1)
             if resume is None:
@@ -388,10 +398,6 @@ class McapFile:
                 f"valid summary, so reading resumed at byte {resume}, the next record with a chunk's "
                 f"signature: lost {span.describe()}")
             return resume
-        if pos >= self.summary_start:
-            self.warnings.append(f"{self.path}: the summary section is damaged at byte {pos} "
-                                 f"({what}); every chunk before it was read")
-            return None
         k = bisect.bisect_right(self._chunk_offsets, pos)
         resume = self._chunk_offsets[k] if k < len(self._chunk_offsets) else self.summary_start
         lost = [ci for ci in self._chunk_index if pos <= ci.chunk_start_offset < resume]
