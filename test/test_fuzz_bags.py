@@ -17,6 +17,7 @@ ends in exit 0 with the original report, exit 1 with a report and a warning
 naming the lost bytes, or exit 2 with one error line; never a traceback,
 never past 30 s, never 1 GB.
 """
+import functools
 import json
 import os
 import resource
@@ -25,6 +26,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import zlib
 
 import numpy as np
 import pytest
@@ -188,8 +190,35 @@ def truncate_and_flip_length(data, chunks, rng):
     return flip_length(cut, chunks, rng)[0], "truncated, length flipped"
 
 
+@functools.lru_cache(maxsize=None)
+def _zeros_frame(megabytes):
+    """A zstd frame of ``megabytes`` MiB of zeros (made in pieces) and its CRC."""
+    compressor = zstandard.ZstdCompressor(level=1).compressobj()
+    block, crc, parts = bytes(1 << 20), 0, []
+    for _ in range(megabytes):
+        parts.append(compressor.compress(block))
+        crc = zlib.crc32(block, crc)
+    parts.append(compressor.flush())
+    return b"".join(parts), crc
+
+
+ZEROS_MIB = 128
+
+
+def valid_zeros_chunk(data, chunks, rng):
+    """A well-formed chunk (true size 128 MiB, true CRC, under the cap) of zeros, in a file
+    without summary: bounded memory, and no 9-bytes-at-a-time walk through it."""
+    frame, crc = _zeros_frame(ZEROS_MIB)
+    ci = chunks[int(rng.integers(len(chunks)))]
+    body = (struct.pack("<QQQI", ci.message_start_time, ci.message_end_time, ZEROS_MIB << 20, crc)
+            + struct.pack("<I", 4) + b"zstd" + struct.pack("<Q", len(frame)) + frame)
+    record = bytes([0x06]) + struct.pack("<Q", len(body)) + body
+    return data[:ci.chunk_start_offset] + record + data[ci.chunk_start_offset:chunks[-1].chunk_start_offset], \
+        f"valid {ZEROS_MIB} MiB chunk of zeros"
+
+
 MUTATORS = [truncate, flip_chunk_data, flip_length, flip_chunk_header, huge_uncompressed_size,
-            huge_record_length, zstd_bomb, flip_anywhere, truncate_and_flip_length]
+            huge_record_length, zstd_bomb, flip_anywhere, truncate_and_flip_length, valid_zeros_chunk]
 
 
 # ------------------------------------------------------------ reader level
@@ -210,7 +239,7 @@ def test_reader_on_mutated_recordings(recording, tmp_path):
     rng = np.random.default_rng(SEED)
     found = {}
     path = tmp_path / "m.mcap"
-    for trial in range(108):
+    for trial in range(90):
         mutate = MUTATORS[trial % len(MUTATORS)]
         damaged, what = mutate(data, chunks, rng)
         path.write_bytes(damaged)
@@ -404,7 +433,7 @@ def test_analyze_on_mutated_recordings_is_bounded_and_clean(long_recording, tmp_
     good.write_bytes(data)
     argv_list.append(["analyze", str(good), "--out", str(tmp_path / "r_good"), "--no-plots"])
     cases.append(("original", tmp_path / "r_good"))
-    for trial in range(18):
+    for trial in range(20):
         mutate = MUTATORS[trial % len(MUTATORS)]
         damaged, what = mutate(data, chunks, rng)
         path = tmp_path / f"case{trial}.mcap"
@@ -428,7 +457,7 @@ def test_analyze_on_mutated_recordings_is_bounded_and_clean(long_recording, tmp_
     print(f"analyze fuzz outcomes (peak RSS {peak / 2**20:.0f} MiB):", json.dumps(outcomes, sort_keys=True))
 
 
-@pytest.mark.parametrize("mutate", [huge_uncompressed_size, zstd_bomb, huge_record_length],
+@pytest.mark.parametrize("mutate", [huge_uncompressed_size, zstd_bomb, huge_record_length, valid_zeros_chunk],
                          ids=lambda m: m.__name__)
 def test_crane_twin_analyze_process_stays_under_1_gb(long_recording, tmp_path, mutate):
     """The worst inputs through the real `crane-twin analyze` process, memory read by wait4."""

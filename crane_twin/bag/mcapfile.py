@@ -41,6 +41,7 @@ _OPCODE_NAMES = {int(op): op.name.lower() for op in Opcode}
 #: 0x00 and 0x11..0x7f are reserved and never written, so a record with one
 #: is garbage read through a damaged length.
 _KNOWN_OPCODES = set(_OPCODE_NAMES) | set(range(0x80, 0x100))
+_CHUNK_OPCODES = frozenset((Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE))
 #: Largest decompressed chunk accepted [B]. rosbag2 and the mcap writers make
 #: chunks of about 1 MiB; a chunk declaring more is refused as damaged, so a
 #: corrupt size or a compression bomb cannot exhaust memory.
@@ -556,8 +557,17 @@ class McapFile:
             if end > n:
                 self._lose_rest(unit, rows, "holds a record that runs past its end")
                 break
+            if opcode not in _CHUNK_OPCODES:
+                # Only schemas, channels and messages belong in a chunk: anything
+                # else is damage (and zeros or padding would be walked 9 bytes
+                # at a time through a whole decompressed chunk).
+                self._lose_rest(unit, rows, f"holds a record with opcode 0x{opcode:02x}, which no "
+                                            "chunk holds")
+                break
             try:
-                if opcode == Opcode.MESSAGE and length >= 22:
+                if opcode == Opcode.MESSAGE:
+                    if length < _MSG_HEAD.size:
+                        raise ValueError("message record shorter than its header")
                     channel, seq, log, pub = unpack_msg(buffer, pos + 9)
                     rows.append((channel, seq, log, pub, pos + 31, length - 22))
                 elif opcode == Opcode.SCHEMA:
