@@ -519,3 +519,36 @@ def test_damage_in_the_summary_section_loses_no_message(recording, tmp_path):
     assert warnings == [f"{path}: damaged or truncated at byte {statistics} of {len(data)}, in the summary "
                         f"section (an incomplete statistics record of {2**62} bytes); every chunk before it "
                         "was read, no message is lost"]
+
+
+@pytest.mark.parametrize("record", [
+    {"parameters": '{"nodes": {"a.yaml": {"comfort": {"ros__parameters": {"report_at_s": Infinity}}}}}',
+     "recorder": '{"parameter_files": [["a.yaml"]], "end_time_s": 1e400}'},
+    {"parameters": '{"nodes": [1, 2]}', "recorder": '{"parameter_files": {"x": 1}, "end_time_s": "nan"}'},
+    {"parameters": '{"nodes": {"a.yaml": {"/**": {"ros__parameters": {"report_at_s": true}}}}}',
+     "recorder": '[1]'},
+    {"parameters": '{"nodes": {"a.yaml": {"comfort": {"ros__parameters": {"report_at_s": 2.5}}}}}',
+     "recorder": '{"parameter_files": [{"a": 1}, "a.yaml"], "end_time_s": -3}'},
+], ids=["inf and unhashable", "lists and nan", "bool", "dict in order"])
+def test_hostile_values_in_our_record_never_raise(long_recording, tmp_path, record):
+    """Values of our crane_twin record read by analyze (report instant) are the bag's text."""
+    from mcap.writer import Writer
+
+    from crane_twin.report.analysis import analyze_bag
+
+    data, _chunks, messages = long_recording
+    path = tmp_path / "hostile.mcap"
+    source = tmp_path / "src.mcap"
+    source.write_bytes(data)
+    with open(path, "wb") as f, open_bag(source) as src:
+        writer = Writer(f)
+        writer.start(profile="ros2", library="test")
+        writer.add_metadata("crane_twin", {**record, "json_keys": "parameters,recorder"})
+        schema = writer.register_schema(IMU, "ros2msg", b"")
+        channels = {topic: writer.register_channel(topic, "cdr", schema, {}) for topic in src.topics()}
+        for topic, _type, payload, log_ns in src.messages():
+            writer.add_message(channels[topic], log_ns, payload, log_ns)
+        writer.finish()
+    analysis = analyze_bag(path, keep_weighted=False)
+    instant = analysis.report["source"]["report_instant_s"]
+    assert instant is None or instant == 2.5

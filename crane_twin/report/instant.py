@@ -43,7 +43,8 @@ def _comfort_parameters(node_files, order) -> dict:
     merged: dict = {}
     if not isinstance(node_files, dict):
         return merged
-    order = [f for f in order if f in node_files] if isinstance(order, list) else []
+    # The record is the bag's text: names that are not strings name no file.
+    order = [f for f in order if isinstance(f, str) and f in node_files] if isinstance(order, list) else []
     names = order + sorted(f for f in node_files if f not in order)
     for content in (node_files[f] for f in names):
         if not isinstance(content, dict):
@@ -56,11 +57,14 @@ def _comfort_parameters(node_files, order) -> dict:
 
 
 def _positive(value) -> float | None:
+    """A finite positive number, else None (the record may hold anything: 1e400, "inf", [])."""
+    if isinstance(value, bool):
+        return None
     try:
         value = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return None
-    return value if value > 0 else None
+    return value if 0 < value < 1e15 else None  # ~30 million years of simulation: not a run
 
 
 def recorded_report_instant(metadata: dict | None) -> RecordedInstant | None:
