@@ -361,8 +361,10 @@ class BagReader:
 
     def _check_expected_counts(self) -> None:
         """Compare with the counts rosbag2 recorded, to say which messages are lost."""
+        if self.complete and not self.warnings:
+            return  # a sound bag: rosbag2's YAML (the bag's text) is not even parsed
         info = self.rosbag2_info
-        if not info or self.complete and not self.warnings:
+        if not info:
             return
         try:
             expected = {t["topic_metadata"]["name"]: int(t["message_count"])
