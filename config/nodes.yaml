@@ -28,6 +28,8 @@ simulator:
     linear_acceleration_variance: 0.0
     lag_file: ""
     real_time_priority: 50       # real time: SCHED_FIFO priority of the pacing thread (needs CAP_SYS_NICE); 0 = normal
+    markers_rate_hz: 30.0        # /crane/markers [Hz of sim time]; 0 = none
+    marker_scale: 0.2            # acceleration arrows [m per m/s^2]
 trajectory:
   ros__parameters:
     case: D1-F2-d20-F
@@ -59,4 +61,5 @@ recorder:
     poll_period_s: 0.005
     case: D1-F2-d20-F
     crane_config: ""
+    derive_tf: auto              # /tf + /tf_static from /crane/joint_states when tf2_msgs is missing (pip-only)
     use_sim_time: true

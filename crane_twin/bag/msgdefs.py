@@ -22,6 +22,18 @@ from crane_twin.errors import BagError
 #: The separator rosbag2 puts before each nested definition.
 SEPARATOR = "=" * 80 + "\n"
 
+#: Definitions the twin writes although their interface package may be
+#: missing: no tf2_msgs wheel exists on PyPI, so a pip-only set-up has no
+#: TFMessage.msg. Text and hash as in ROS 2 Jazzy's tf2_msgs (the hash is
+#: the one ``rosbags`` computes for its built-in Jazzy type, which equals the
+#: installed .json for every type we have both of). An installed file wins.
+BUILTIN_DEFINITIONS = {
+    ("tf2_msgs", "msg", "TFMessage"): (
+        "geometry_msgs/TransformStamped[] transforms\n",
+        "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087",
+    ),
+}
+
 # ``pkg/Type`` or ``pkg/msg/Type`` (the forms rosbag2 accepts).
 _TYPE_NAME = re.compile(r"^([a-zA-Z][a-zA-Z0-9_]*)/(?:(msg|srv)/)?([a-zA-Z][a-zA-Z0-9_]*)$")
 # First token of a line of a .msg file: the field type (same pattern as rosbag2).
@@ -77,6 +89,8 @@ def _find_file(package: str, namespace: str, name: str, suffix: str) -> Path | N
 @functools.lru_cache(maxsize=None)
 def _msg_text(package: str, namespace: str, name: str) -> str:
     path = _find_file(package, namespace, name, ".msg")
+    if path is None and (package, namespace, name) in BUILTIN_DEFINITIONS:
+        return BUILTIN_DEFINITIONS[package, namespace, name][0]
     if path is None:
         searched = ", ".join(str(s) for s in share_directories()) or "(none)"
         raise BagError(
@@ -143,7 +157,7 @@ def type_hash(type_name: str) -> str:
     package, namespace, name = normalize_type_name(type_name).split("/")
     path = _find_file(package, namespace, name, ".json")
     if path is None:
-        return ""
+        return BUILTIN_DEFINITIONS.get((package, namespace, name), ("", ""))[1]
     try:
         hashes = json.loads(path.read_text(encoding="utf-8"))["type_hashes"]
     except (OSError, ValueError, KeyError, TypeError):

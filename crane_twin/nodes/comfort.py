@@ -42,7 +42,7 @@ from crane_twin.comfort.presets import LOCATIONS
 from crane_twin.cycle import CYCLE_END_S
 from crane_twin.errors import ConfigError, CraneTwinError, SignalError
 from crane_twin.nodes.runtime import EXIT_USER_ERROR, reject_undeclared_parameters
-from crane_twin.nodes.convert import (NS, VECTOR_OFFSET, cdr_stamped_vector, comfort_level,
+from crane_twin.nodes.convert import (NS, VECTOR_OFFSET, cdr_frame_id, cdr_stamped_vector, comfort_level,
                                       diagnostic_status, time_msg)
 from crane_twin.nodes.flow import Poller, ProgressGate, ProgressPublisher, publishers_matched
 from crane_twin.nodes.params import ParameterSet, check_choice
@@ -131,6 +131,7 @@ class ComfortNode(Node):
         self._report_pub = self.create_publisher(String, "/crane/comfort/report", LATCHED_QOS,
                                                  qos_overriding_options=overridable())
         self._weighted = {}
+        self._frame_pending = set(self.locations)
         if self.publish_weighted:
             for loc in self.locations:
                 self._weighted[loc] = (self.create_publisher(Vector3Stamped, f"/crane/comfort/weighted/{loc}",
@@ -168,7 +169,15 @@ class ComfortNode(Node):
             stamp, vector = cdr_stamped_vector(data, offset)
             stamps.append(stamp)
             values.append(vector)
+            if loc in self._frame_pending:
+                self._set_weighted_frame(loc, data)
         return take
+
+    def _set_weighted_frame(self, loc, data):
+        """The weighted topic of ``loc`` takes its input's frame id (the axes it is evaluated in)."""
+        self._frame_pending.discard(loc)
+        if loc in self._weighted:
+            self._weighted[loc][1].header.frame_id = cdr_frame_id(data)
 
     # ------------------------------------------------------------ evaluation
     def _next_boundary(self):

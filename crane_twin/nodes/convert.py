@@ -20,7 +20,7 @@ NS = 1_000_000_000
 __all__ = [
     "NS", "time_msg", "time_ns", "duration_msg", "duration_ns", "trajectory_msg", "trajectory_knots",
     "imu_covariance", "ImuFiller", "joint_state_msg", "comfort_level", "diagnostic_status",
-    "VECTOR_OFFSET", "cdr_stamped_vector",
+    "VECTOR_OFFSET", "cdr_stamped_vector", "cdr_frame_id",
 ]
 
 
@@ -248,3 +248,9 @@ def cdr_stamped_vector(data: bytes, offset: int):
     (length,) = (_LE_U32 if le else _BE_U32).unpack_from(data, 12)  # frame_id, NUL included
     body = 4 + ((12 + length + 7) & ~7)
     return sec * NS + nanosec, (_LE_VEC if le else _BE_VEC).unpack_from(data, body + offset)
+
+
+def cdr_frame_id(data: bytes) -> str:
+    """``header.frame_id`` of a serialized Header-first message (a uint32 length with the NUL at byte 12)."""
+    (length,) = (_LE_U32 if data[1] == 1 else _BE_U32).unpack_from(data, 12)
+    return bytes(data[16:16 + max(0, length - 1)]).decode("utf-8", errors="replace")

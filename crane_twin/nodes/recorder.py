@@ -12,6 +12,13 @@ Topics: the ``topics`` list (types of the twin's own topics are known; any
 other is looked up in the graph), plus, with ``discover: true``, every
 topic that appears in the graph and does not match ``exclude``.
 
+TF: every bag holds ``/robot_description``, ``/tf_static`` and ``/tf``.
+Where ``tf2_msgs`` is importable the simulator publishes live TF and it is
+recorded like any topic; otherwise (parameter ``derive_tf`` = ``auto``, a
+pip-only set-up) the recorder computes them from the ``/crane/joint_states``
+it records (:class:`crane_twin.nodes.tfrecord.JointStateTf`), one ``/tf``
+message per sample.
+
 Progress (:mod:`crane_twin.nodes.flow`): the smallest header stamp reached
 over ``progress_topics`` is acknowledged on ``/crane/progress/recorder``;
 with ``end_time_s > 0`` the node finishes by itself once every progress
@@ -42,6 +49,7 @@ from crane_twin.nodes.convert import NS
 from crane_twin.nodes.flow import Poller, ProgressPublisher, cdr_stamp_ns
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import STREAM_QOS
+from crane_twin.view.tf import TF_STATIC_TOPIC, TF_TOPIC, tf2_msgs_available
 
 __all__ = ["RecorderNode", "main", "RUN_TOPICS", "LATCHED_TOPICS", "message_class"]
 
@@ -55,9 +63,17 @@ RUN_TOPICS = {
     "/crane/comfort": "diagnostic_msgs/msg/DiagnosticArray",
     "/crane/comfort/report": "std_msgs/msg/String",
     **{f"/crane/comfort/weighted/{loc}": "geometry_msgs/msg/Vector3Stamped" for loc in _LOCS},
+    "/robot_description": "std_msgs/msg/String",
+    "/crane/markers": "visualization_msgs/msg/MarkerArray",
 }
+#: Live TF, published by the simulator where tf2_msgs is importable.
+LIVE_TF_TOPICS = {TF_STATIC_TOPIC: "tf2_msgs/msg/TFMessage", TF_TOPIC: "tf2_msgs/msg/TFMessage"}
+if tf2_msgs_available():
+    RUN_TOPICS.update(LIVE_TF_TOPICS)
 #: Topics published transient-local (subscribed likewise, so a late recorder still gets them).
-LATCHED_TOPICS = ("/crane/drive_setpoints", "/crane/comfort/report")
+LATCHED_TOPICS = ("/crane/drive_setpoints", "/crane/comfort/report", "/robot_description", TF_STATIC_TOPIC)
+JOINT_STATES = "/crane/joint_states"
+DERIVE_TF = ("auto", "on", "off")
 #: Streams whose header stamps measure the recorder's progress.
 PROGRESS_TOPICS = ["/clock", "/crane/joint_states", *[f"/crane/{loc}/imu" for loc in _LOCS],
                    *[f"/crane/comfort/weighted/{loc}" for loc in _LOCS]]
@@ -111,6 +127,9 @@ class RecorderNode(Node):
         self.crane_config = ps.declare("crane_config", "", "crane parameter file, for the metadata record")
         self.parameter_files = [f for f in ps.declare("parameter_files", [""], "node parameter files of "
                                                       "the run, copied into the metadata record") if f]
+        self.derive_tf = ps.declare("derive_tf", "auto", "write /tf and /tf_static computed from "
+                                    "/crane/joint_states: auto (when tf2_msgs is not importable, so no live "
+                                    "TF exists), on, off", check=lambda n, v: check_choice(n, v, DERIVE_TF))
         reject_undeclared_parameters(self)
         try:
             self._exclude = re.compile(self.exclude)
@@ -139,7 +158,13 @@ class RecorderNode(Node):
                     # JSON sorts the keys of parameters.nodes.
                     "recorder": {"topics": self.topic_list, "end_time_s": self.end_time_s,
                                  "parameter_files": self.parameter_files}}
+        derive = self.derive_tf == "on" or (self.derive_tf == "auto" and not tf2_msgs_available())
+        if derive:
+            # Our own /tf: the live topics (if listed) are not subscribed, so one writer per topic.
+            self.topic_list = [t for t in self.topic_list if t not in LIVE_TF_TOPICS]
+        metadata["recorder"]["tf"] = "derived from /crane/joint_states" if derive else "as published"
         self.bag = BagWriter(self.output, metadata)
+        self._tf = self._joint_state_tf() if derive else None
         self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
         self._subs = {}
         self._types = {}
@@ -195,13 +220,17 @@ class RecorderNode(Node):
                 qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
         self._types[topic] = type_name
         stamped = topic in self.progress_topics
+        derive = self._tf.add if topic == JOINT_STATES and self._tf is not None else None
 
         def write(data, info):
             if topic not in self._seen:
                 self._add_channel(topic)
-            self.bag.write(topic, data, self.get_clock().now().nanoseconds, info["source_timestamp"])
+            log_ns = self.get_clock().now().nanoseconds
+            self.bag.write(topic, data, log_ns, info["source_timestamp"])
             if stamped:
                 self._last[topic] = cdr_stamp_ns(data)
+            if derive is not None:
+                derive(data, log_ns)
 
         self._subs[topic] = self._poller.subscribe(message_class(type_name), topic, write, qos, raw=True)
 
@@ -211,6 +240,12 @@ class RecorderNode(Node):
         offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
         self.bag.add_topic(topic, self._types[topic], qos_profiles_yaml(offered))
         self._seen.add(topic)
+
+    def _joint_state_tf(self):
+        from crane_twin.model.parameters import load_parameters
+        from crane_twin.nodes.tfrecord import JointStateTf
+        from crane_twin.view.tf import TfSource
+        return JointStateTf(self.bag, TfSource(load_parameters(self.crane_config or None), self.case))
 
     # ------------------------------------------------------------ progress and the end
     def _progress_ns(self):
@@ -224,6 +259,8 @@ class RecorderNode(Node):
         return min(values) if values else 0
 
     def _acknowledge(self):
+        if self._tf is not None:
+            self._tf.flush()  # before the progress: what is acknowledged is in the bag, /tf included
         self.progress.publish(self._progress_ns())
         self._check_done()
 
@@ -246,6 +283,9 @@ class RecorderNode(Node):
     def shutdown(self):
         """Close the bag (also after SIGINT/SIGTERM): summary, indexes, metadata."""
         self._poller.stop()
+        if self._tf is not None:
+            with self._poller.lock:
+                self._tf.flush()
         self.bag.close()
         counts = self.bag.message_counts
         text = f"closed {self.output}: {sum(counts.values())} messages {counts}"

@@ -54,6 +54,7 @@ from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.pipeline import STEP_RATE_HZ, TwinStream
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
+from crane_twin.nodes.visuals import TwinVisuals
 
 __all__ = ["SimulatorNode", "main", "imu_topic", "IMU_FRAME"]
 
@@ -137,6 +138,10 @@ class SimulatorNode(Node):
                                              "needs CAP_SYS_NICE or an rtprio limit, else a warning and "
                                              "normal scheduling); 0: normal scheduling",
                                              int_range=(0, 99))
+        markers_rate_hz = ps.declare("markers_rate_hz", 30.0, "/crane/markers rate [Hz of simulation "
+                                     "time]; 0: no markers", float_range=(0.0, 1000.0))
+        marker_scale = ps.declare("marker_scale", 0.2, "acceleration arrows of /crane/markers [m per m/s²]",
+                                  float_range=(0.0, 100.0))
         reject_undeclared_parameters(self)
         if self.consumers == [""]:
             self.consumers = []
@@ -161,7 +166,9 @@ class SimulatorNode(Node):
         self._joint_pub = self.create_publisher(JointState, "/crane/joint_states", STREAM_QOS,
                                                 qos_overriding_options=overridable())
         self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS, qos_overriding_options=overridable())
-        self._streams = [p for _, _, p in self._imu] + [self._joint_pub, self._clock_pub]
+        # The viewers' topics: robot model, TF (where tf2_msgs exists), markers (crane_twin.nodes.visuals).
+        self.visuals = TwinVisuals(self, self.params, self.case, self.stream.locations, markers_rate_hz, marker_scale)
+        self._streams = [p for _, _, p in self._imu] + [self._joint_pub, self._clock_pub] + self.visuals.streams
         self.create_subscription(JointTrajectory, "/crane/drive_setpoints", self._on_setpoints, SETPOINT_QOS)
         self.add_post_set_parameters_callback(self._after_set)
 
@@ -355,6 +362,7 @@ class SimulatorNode(Node):
         for t, q, qd, e in zip(b.joint_time_ns.tolist(), b.q.tolist(), b.qd.tolist(), b.effort.tolist()):
             self._joint_pub.publish(joint_state_msg(names, t, q, qd, e))
         self.published["joint_states"] += len(b.joint_time_ns)
+        self.visuals.publish(b)
         while self._next_clock_ns <= b.end_ns:
             self._clock_pub.publish(Clock(clock=time_msg(self._next_clock_ns)))
             self._next_clock_ns += self._clock_period_ns
