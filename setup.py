@@ -16,6 +16,7 @@ NODES = {
     "comfort": "crane_twin.nodes.comfort:main",
     "recorder": "crane_twin.nodes.recorder:main",
     "replay": "crane_twin.nodes.replay:main",
+    "viewer": "crane_twin.nodes.viewer:main",
 }
 
 setup(
@@ -46,7 +47,9 @@ setup(
             "ros-jazzy-common-interfaces",
             "ros-jazzy-rmw-fastrtps-cpp",
         ],
-        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5"],
+        # crane-twin run/replay --view: the Foxglove WebSocket server.
+        "view": ["foxglove-sdk>=0.30"],
+        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "websockets>=12", "foxglove-sdk>=0.30"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
     },
     zip_safe=True,

@@ -26,6 +26,11 @@ def add_arguments(parser):
                         help="/clock rate in bag time (default 100; 0 = before every message)")
     parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                         help="wait up to S seconds for every topic to have a subscriber before playing")
+    parser.add_argument("--view", action="store_true",
+                        help="also serve the replay to Foxglove (WebSocket, ws://127.0.0.1:PORT), every "
+                             "topic with the bag's own schemas, /tf included")
+    parser.add_argument("--view-port", type=int, default=8765, metavar="PORT",
+                        help="TCP port of the --view server (default 8765)")
 
 
 def run(args):
@@ -34,12 +39,21 @@ def run(args):
     options = ReplayOptions(rate=args.rate, start_offset_s=args.start_offset, loop=args.loop,
                             clock_hz=args.clock_hz, topics=tuple(args.topic),
                             wait_for_subscribers_s=args.wait_for_subscribers)
-    node = replay(args.bag, options)
+    view_port = None
+    if args.view:
+        from crane_twin.view.server import check_port
+        check_port("127.0.0.1", args.view_port)
+        view_port = args.view_port
+    node = replay(args.bag, options, view_port=view_port)
     if node is None:
         return FAILURE
     warnings = list(getattr(node.reader, "warnings", []) or [])
     for warning in warnings:
         print(f"crane-twin replay: warning: {warning}", file=sys.stderr)
+    if node.unpublishable:
+        print(f"crane-twin replay: note: not published on ROS (no Python interface installed): "
+              f"{', '.join(f'{t} ({ty})' for t, ty in sorted(node.unpublishable.items()))}"
+              f"{'; served to the viewer' if args.view else ''}", file=sys.stderr)
     print(f"replayed {node.published} messages on {len(node.topic_publishers)} topic(s) from {args.bag}"
           f"{' (interrupted)' if node.interrupted else ''}; mean lateness {node.mean_lateness_s * 1e3:.3f} ms")
     if node.interrupted and not args.loop:

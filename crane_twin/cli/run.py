@@ -57,6 +57,11 @@ def add_arguments(parser):
     parser.add_argument("--timeout", type=float, default=None,
                         help="wall-clock limit of the run [s] (default 120 + 10 x duration)")
     parser.add_argument("--quiet", action="store_true", help="do not print the comfort table")
+    parser.add_argument("--view", action="store_true",
+                        help="serve the run live to Foxglove (WebSocket, ws://127.0.0.1:PORT): robot model, "
+                             "TF, markers, accelerations, comfort; add --real-time to watch at the crane's pace")
+    parser.add_argument("--view-port", type=int, default=8765, metavar="PORT",
+                        help="TCP port of the --view server (default 8765)")
 
 
 def nodes_config_path() -> Path:
@@ -92,6 +97,7 @@ def node_overrides(args, out: Path) -> dict:
         "trajectory": dict(common),
         "comfort": {"duration_s": float(args.duration), "report_file": str(out / "report.json")},
         "recorder": {**common, "output": str(out / "run.mcap"), "end_time_s": float(args.duration)},
+        "viewer": {**common, "port": int(getattr(args, "view_port", 8765))},
     }
 
 
@@ -235,6 +241,10 @@ def run(args) -> int:
     env = child_env(out / "logs", args.real_time)
     timeout = args.timeout if args.timeout is not None else 120.0 + 10.0 * args.duration
     names = [n for n in NODES if n not in set(args.without)]
+    if getattr(args, "view", False):
+        from crane_twin.view.server import check_port
+        check_port("127.0.0.1", args.view_port)  # a taken port: one line before any node starts
+        names.append("viewer")
     children = {}
     wall0 = time.monotonic()
     interrupted = False
@@ -256,7 +266,7 @@ def run(args) -> int:
     finally:
         # Nodes without an end of their own (or all, on failure/interrupt): SIGINT, deadline, kill.
         # All at once (each node shuts down in parallel), then one shared deadline.
-        order = [children[n] for n in ("simulator", "trajectory", "comfort", "recorder") if n in children]
+        order = [children[n] for n in ("simulator", "trajectory", "comfort", "recorder", "viewer") if n in children]
         for child in order:
             child.interrupt()
         deadline = time.monotonic() + STOP_GRACE_S

@@ -12,6 +12,10 @@ locations, and publishes
   Level from the ISO 2631-1 Annex C class (:func:`crane_twin.nodes.convert.comfort_level`);
 - ``/crane/comfort/weighted/<location>`` (geometry_msgs/Vector3Stamped),
   the frequency-weighted accelerations (factors not applied), one per sample;
+- ``/crane/comfort/running_rms/<location>`` (geometry_msgs/Vector3Stamped),
+  the running RMS per axis [m/s²] at every diagnostics instant: the same
+  figures as the diagnostics' ``running_rms_<axis>`` values, as numbers a
+  plot (Foxglove's, PlotJuggler's) can draw, live and from the bag;
 - the final report (the report.json dict, ``crane_twin.comfort/1``) at
   ``report_at_s`` (the paper's t = 13 s) or at the end of ``duration_s``,
   whichever is first, as JSON on the latched ``/crane/comfort/report``
@@ -132,6 +136,9 @@ class ComfortNode(Node):
                                                  qos_overriding_options=overridable())
         self._weighted = {}
         self._frame_pending = set(self.locations)
+        self._running = {loc: (self.create_publisher(Vector3Stamped, f"/crane/comfort/running_rms/{loc}", STREAM_QOS,
+                                                     qos_overriding_options=overridable()), Vector3Stamped())
+                         for loc in self.locations}
         if self.publish_weighted:
             for loc in self.locations:
                 self._weighted[loc] = (self.create_publisher(Vector3Stamped, f"/crane/comfort/weighted/{loc}",
@@ -154,7 +161,7 @@ class ComfortNode(Node):
                                f"report at {self.report_ns / NS if self.report_ns else 'shutdown'} s")
 
     def _announce(self):
-        outputs = [self._diag_pub, *[pub for pub, _ in self._weighted.values()]]
+        outputs = [self._diag_pub, *[pub for pub, _ in (*self._weighted.values(), *self._running.values())]]
         self._gate.poll()
         if self._gate.heard_all and publishers_matched(self, outputs, self.consumers):
             with self._poller.lock:
@@ -176,8 +183,10 @@ class ComfortNode(Node):
     def _set_weighted_frame(self, loc, data):
         """The weighted topic of ``loc`` takes its input's frame id (the axes it is evaluated in)."""
         self._frame_pending.discard(loc)
+        frame = cdr_frame_id(data)
+        self._running[loc][1].header.frame_id = frame
         if loc in self._weighted:
-            self._weighted[loc][1].header.frame_id = cdr_frame_id(data)
+            self._weighted[loc][1].header.frame_id = frame
 
     # ------------------------------------------------------------ evaluation
     def _next_boundary(self):
@@ -291,6 +300,7 @@ class ComfortNode(Node):
                 for key in ("running_rms", "mtvv", "vdv", "rms"):
                     values[f"{key}_{ax}"] = entry[ax][key]
             values.update(pv_rms=pv_rms, pv_vdv=pv_vdv, comfort_class=scale["label"])
+            self._publish_running(loc, stamp_ns, entry)
             statuses.append(diagnostic_status(f"comfort/{loc}", "crane_twin", comfort_level(scale["classes"]),
                                               scale["label"] or "", values))
         sv_locs = [loc for loc in self.evaluator.sv_locations if loc in pv]
@@ -307,6 +317,13 @@ class ComfortNode(Node):
         msg = DiagnosticArray(status=statuses)
         msg.header.stamp = time_msg(stamp_ns)
         self._diag_pub.publish(msg)
+
+    def _publish_running(self, loc, stamp_ns, entry):
+        pub, msg = self._running[loc]
+        msg.header.stamp = time_msg(stamp_ns)
+        v = msg.vector
+        v.x, v.y, v.z = (float(entry[ax]["running_rms"]) for ax in AXES)
+        pub.publish(msg)
 
     def _make_report(self, interrupted=False):
         try:

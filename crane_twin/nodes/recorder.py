@@ -63,6 +63,7 @@ RUN_TOPICS = {
     "/crane/comfort": "diagnostic_msgs/msg/DiagnosticArray",
     "/crane/comfort/report": "std_msgs/msg/String",
     **{f"/crane/comfort/weighted/{loc}": "geometry_msgs/msg/Vector3Stamped" for loc in _LOCS},
+    **{f"/crane/comfort/running_rms/{loc}": "geometry_msgs/msg/Vector3Stamped" for loc in _LOCS},
     "/robot_description": "std_msgs/msg/String",
     "/crane/markers": "visualization_msgs/msg/MarkerArray",
 }

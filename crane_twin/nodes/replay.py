@@ -9,6 +9,13 @@ contradict the replayed clock when a start offset or loop is used.
 
 Publishers are reliable and volatile (keep last, depth 1000): a reliable
 publisher matches both reliable and best-effort subscriptions.
+
+A topic whose Python interface is not installed (``tf2_msgs`` in a pip-only
+set-up) cannot be published: when no ``--topic`` was named it is left out
+with a note (:attr:`ReplayNode.unpublishable`) instead of failing the
+replay. With a viewer (``crane-twin replay --view``) every message, those
+included, also goes to a :class:`crane_twin.view.server.FoxgloveView` at
+its scheduled time, with the bag's own schema text.
 """
 import importlib
 import sys
@@ -27,6 +34,15 @@ from crane_twin.bag.rosbag2_meta import parse_qos_yaml
 from crane_twin.errors import BagError, ConfigError
 
 CLOCK_TOPIC = "/clock"
+
+
+def interface_installed(type_name):
+    """Whether the Python interface of ``pkg/msg/Type`` can be imported."""
+    try:
+        message_class(type_name)
+    except BagError:
+        return False
+    return True
 
 
 def message_class(type_name):
@@ -100,7 +116,7 @@ class ReplayNode(Node):
     options : ReplayOptions
     """
 
-    def __init__(self, bag_path, options=ReplayOptions()):
+    def __init__(self, bag_path, options=ReplayOptions(), view=None):
         super().__init__("replay")
         self.bag_path = bag_path
         self.options = options
@@ -111,12 +127,25 @@ class ReplayNode(Node):
         if unknown:
             raise BagError(f"topic(s) {', '.join(unknown)} not in {bag_path}; the bag has: "
                            f"{', '.join(sorted(available)) or '(no topics)'}")
+        #: Topics left out because their Python interface is missing: {topic: type}.
+        self.unpublishable = {} if options.topics else {
+            t: available[t] for t in wanted if not interface_installed(available[t])}
         self.topic_publishers = {
-            t: self.create_publisher(message_class(available[t]), t, self.recorded_qos(t)) for t in wanted}
+            t: self.create_publisher(message_class(available[t]), t, self.recorded_qos(t))
+            for t in wanted if t not in self.unpublishable}
+        self.view = view
+        self.played_topics = list(wanted)  # published and/or viewed
+        if view is not None:
+            for t in wanted:
+                view.add_topic(t, available[t], latched=self._latched(t), schema_text=self.reader.schema_text(t))
         self.clock_publisher = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.published = 0
         self.lateness_sum_s = 0.0  # sum over messages of (publish call - scheduled time) [s]
         self.interrupted = False
+
+    def _latched(self, topic):
+        offers = parse_qos_yaml(self.reader.channel_metadata(topic).get("offered_qos_profiles", ""))
+        return bool(offers) and all(o.get("durability") == "transient_local" for o in offers)
 
     def recorded_qos(self, topic):
         """The QoS to publish ``topic`` with: as rosbag2's play does, the
@@ -159,7 +188,9 @@ class ReplayNode(Node):
         next_clock_ns = None
         before = self.published
         clock_step_ns = int(1e9 / opts.clock_hz) if opts.clock_hz > 0 else 0
-        for topic, _type, data, log_ns in self.reader.messages(list(wanted)):
+        view = self.view
+        topics = self.played_topics if view is not None else list(wanted)
+        for topic, _type, data, log_ns in self.reader.messages(topics):
             if first_ns is None:
                 first_ns = log_ns
             bag_ns = log_ns - first_ns - int(opts.start_offset_s * 1e9)
@@ -187,8 +218,12 @@ class ReplayNode(Node):
                     self._publish_clock(next_clock_ns)
                     next_clock_ns += clock_step_ns
             self.lateness_sum_s += time.perf_counter() - target
-            wanted[topic].publish(bytes(data))
-            self.published += 1
+            if view is not None:
+                view.log(topic, data, log_ns)
+                view.broadcast_time(log_ns)
+            if topic in wanted:
+                wanted[topic].publish(bytes(data))
+                self.published += 1
         return self.published - before
 
     def play(self):
@@ -221,18 +256,26 @@ def main(args=None):
     sys.exit(cli_main(["replay", *argv[1:]]))
 
 
-def run(bag_path, options, ros_args=None):
+def run(bag_path, options, ros_args=None, view_port=None):
     """Init rclpy, replay, shut down (the node ``main()`` of the style guide).
+
+    ``view_port``: also serve the replay to Foxglove on this port (None: no viewer).
 
     Returns
     -------
     ReplayNode
         After playing, with ``published`` and ``reader.warnings``.
     """
+    view = None
+    if view_port is not None:
+        from crane_twin.view.server import FoxgloveView
+        view = FoxgloveView(port=view_port)
+        print(f"crane-twin replay: Foxglove: open {view.url} (Foxglove WebSocket), layout "
+              "foxglove/crane_twin.json", file=sys.stderr, flush=True)
     rclpy.init(args=ros_args)
     node = None
     try:
-        node = ReplayNode(bag_path, options)
+        node = ReplayNode(bag_path, options, view=view)
         node.play()
         return node
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -243,3 +286,5 @@ def run(bag_path, options, ros_args=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        if view is not None:
+            view.close()

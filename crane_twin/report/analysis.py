@@ -64,6 +64,7 @@ class Analysis:
     warnings: list = field(default_factory=list)
     partial: bool = False
     weighted: dict | None = None  # {location: (N, 3)} weighted [m/s²], factors not applied
+    transforms: object = None  # the bag's TF tree (crane_twin.bag.transforms.TransformTree), if it has one
 
 
 #: What the commands take as a bag, for the messages of a path that is not one.
@@ -259,6 +260,7 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
         records, notes = read_locations(reader, channels)
         bag_warnings = list(reader.warnings)
         instant = recorded_report_instant(reader.crane_twin) if recorded_end and end_s is None else None
+        transforms = read_pose_tree(reader) if keep_weighted else None
     fs = float(sample_rate_hz or max(own_rate(r.times_ns) for r in records))
     regular, resampled, gaps = {}, {}, {}
     warnings = bag_warnings + notes
@@ -316,7 +318,24 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
         },
         "warnings": warnings,
     }
-    return Analysis(str(path), report, signals, fs, warnings, partial=bool(bag_warnings), weighted=weighted)
+    return Analysis(str(path), report, signals, fs, warnings, partial=bool(bag_warnings), weighted=weighted,
+                    transforms=transforms)
+
+
+def read_pose_tree(reader):
+    """The bag's TF tree if it has the crane's moving frames (for pose.png), else None."""
+    from crane_twin.bag.transforms import TF_TOPICS, read_transforms
+    from crane_twin.report.pose import ARM_FRAMES
+
+    if not any(t in reader.topics() for t in TF_TOPICS):
+        return None
+    try:
+        tree = read_transforms(reader)
+    except BagError:
+        return None
+    if not set(ARM_FRAMES) <= tree.frames or not tree.moving_stamps().size:
+        return None
+    return tree
 
 
 def write_analysis(analysis, directory, plots=True, title=None):
@@ -363,6 +382,12 @@ def write_plots(analysis, directory):
     figures.append(("frequency weightings used", "weightings.png"))
     plots.plot_indices(directory / "indices.png", analysis.report)
     figures.append(("PV, SV and T15 (paper Fig. 11 for this record)", "indices.png"))
+    if analysis.transforms is not None:
+        from crane_twin.report.pose import plot_pose
+        stamps = analysis.transforms.moving_stamps()
+        drawn = plot_pose(directory / "pose.png", analysis.transforms, int(stamps[0]), int(stamps[-1]))
+        figures.append((f"crane pose from /tf at t = {', '.join(f'{t:g}' for t in drawn)} s, side and top "
+                        "view (paper Fig. 3)", "pose.png"))
     return figures
 
 
