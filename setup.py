@@ -28,6 +28,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/urdf", ["urdf/crane.urdf"]),
     ],
     python_requires=">=3.11",
     install_requires=[
@@ -49,7 +50,10 @@ setup(
         ],
         # crane-twin run/replay --view: the Foxglove WebSocket server.
         "view": ["foxglove-sdk>=0.30"],
-        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "websockets>=12", "foxglove-sdk>=0.30"],
+        # pin (Pinocchio) and yourdfpy check the URDF and the dynamics independently (test/test_robot_*.py);
+        # websockets + foxglove-sdk: the Foxglove WebSocket client test (test/test_viz.py)
+        "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56",
+                 "websockets>=12", "foxglove-sdk>=0.30"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
     },
     zip_safe=True,
