@@ -29,7 +29,7 @@ TEST = {
 }
 #: top-level import -> PyPI name, for packages the rosdep database has no key for (README says: pip)
 PIP_ONLY = {"mcap": "mcap", "zstandard": "zstandard", "lz4": "lz4", "dask": "dask", "distributed": "distributed",
-            "optuna": "optuna", "foxglove": "foxglove-sdk"}
+            "optuna": "optuna", "foxglove": "foxglove-sdk", "websockets": "websockets"}
 
 
 def package_keys():

@@ -99,7 +99,11 @@ def test_no_message_is_lost(runs):
     expected = {"/clock": int(DURATION_S * 100), "/crane/joint_states": n_joint, "/crane/drive_setpoints": 1,
                 "/crane/comfort": int(DURATION_S * 10), "/crane/comfort/report": 1,
                 **{f"/crane/{loc}/imu": n_acc for loc in LOCATIONS},
-                **{f"/crane/comfort/weighted/{loc}": n_acc for loc in LOCATIONS}}
+                **{f"/crane/comfort/weighted/{loc}": n_acc for loc in LOCATIONS},
+                # the viewers' topics: running RMS with the diagnostics, TF per joint sample (derived
+                # from the joint states where tf2_msgs is missing), markers at 30 Hz from t = 1 ms on
+                **{f"/crane/comfort/running_rms/{loc}": int(DURATION_S * 10) for loc in LOCATIONS},
+                "/tf": n_joint, "/tf_static": 1, "/robot_description": 1, "/crane/markers": int(DURATION_S * 30) + 1}
     assert counts == expected
     # and each stream is complete and in order: consecutive stamps one period apart
     stamps, _, _ = read_vectors(reader, "/crane/seat/imu")

@@ -108,12 +108,9 @@ class TwinVisuals:
         """The stream publishers whose matching the simulator awaits before its first block."""
         return [p for p in (self._markers, self._tf) if p is not None]
 
-    def _urdf(self, params, case) -> str:
-        try:
-            from crane_twin.robot.urdf import urdf_xml
-        except ImportError:  # pragma: no cover - until the robot model's URDF is merged
-            self.node.get_logger().warning("no URDF writer (crane_twin.robot.urdf): /robot_description is empty")
-            return ""
+    @staticmethod
+    def _urdf(params, case) -> str:
+        from crane_twin.robot.urdf import urdf_xml
         return urdf_xml(params, case)
 
     def publish(self, block) -> None:
