@@ -244,3 +244,25 @@ def test_taken_view_port_is_a_user_error(tmp_path):
         _o, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2
     assert f"--view-port {port}" in stderr and "Traceback" not in stderr
+
+
+def test_marker_template_patches_stamps_and_tips():
+    """The simulator's pre-serialized MarkerArray, patched, deserializes as the message it stands for."""
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    from crane_twin.nodes.visuals import MarkerTemplate
+    locations = ("seat_mount", "seat", "backrest", "feet")
+    template = MarkerTemplate(locations)
+    rng = np.random.default_rng(8)
+    for stamp_ns in (0, 1_000_000, 13_999_000_000):
+        tips = rng.normal(size=(4, 3))
+        msg = deserialize_message(template.fill(stamp_ns, tips.tolist()), MarkerArray)
+        assert len(msg.markers) == 8
+        for k, loc in enumerate(locations):
+            sphere, arrow = msg.markers[2 * k], msg.markers[2 * k + 1]
+            assert sphere.header.frame_id == arrow.header.frame_id == f"crane/{loc}"
+            assert (arrow.points[0].x, arrow.points[0].y, arrow.points[0].z) == (0.0, 0.0, 0.0)
+            assert (arrow.points[1].x, arrow.points[1].y, arrow.points[1].z) == tuple(tips[k])
+        for m in msg.markers:
+            assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == stamp_ns

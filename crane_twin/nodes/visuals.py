@@ -16,13 +16,17 @@
   ``crane/<location>``.
 
 Cost on the simulator's stepping thread, measured on this 2-core machine
-(test/test_viz_nodes.py prints it): a MarkerArray refilled in place and
-published ~0.15 ms, a raw TFMessage ~0.15 ms, i.e. ~5 ms of CPU per
-simulated second for 30 Hz markers and ~15 ms for 100 Hz TF where it exists.
+(CPU time of the calling thread, 2 s of blocks, load average ~12): markers
+as pre-serialized bytes patched and published raw (:class:`MarkerTemplate`)
+~0.7 ms of CPU per simulated second at 30 Hz (~25 µs each), 100 Hz TF serialized by TfSource and published raw ~20 ms per
+simulated second where tf2_msgs exists.
 """
 from __future__ import annotations
 
+import struct
+
 from geometry_msgs.msg import Point
+from rclpy.serialization import serialize_message
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -57,6 +61,53 @@ def marker_array(locations) -> MarkerArray:
         arrow.points = [Point(), Point()]
         markers += [sphere, arrow]
     return MarkerArray(markers=markers)
+
+
+class MarkerTemplate:
+    """A MarkerArray serialized once, whose stamps and arrow tips are then patched in the bytes.
+
+    Publishing the message object made rclpy convert eight markers field by
+    field every time (~0.4 ms of CPU, 12 ms per simulated second at 30 Hz);
+    patching 8 stamps and 4 tips into a copy of the bytes and publishing them
+    raw costs ~0.05 ms. The offsets are found by serializing once with
+    sentinel values (distinct stamps and tips) and locating each in the bytes,
+    so they are rmw's own layout, not ours.
+    """
+
+    def __init__(self, locations):
+        array = marker_array(locations)
+        stamps = []
+        for i, m in enumerate(array.markers):
+            m.header.stamp.sec, m.header.stamp.nanosec = 1_900_000_000 + i, 999_000_000 + i
+            stamps.append(struct.pack("<iI", m.header.stamp.sec, m.header.stamp.nanosec))
+        tips = []
+        for k in range(len(locations)):
+            tip = array.markers[2 * k + 1].points[1]
+            tip.x, tip.y, tip.z = 1e300 + k * 1e285, -1e300 - k * 1e285, 3e299 + k * 1e285
+            tips.append(struct.pack("<3d", tip.x, tip.y, tip.z))
+        data = serialize_message(array)
+        if data[1] != 1:  # pragma: no cover - rmw_fastrtps serializes little endian on every platform we target
+            raise RuntimeError("MarkerArray template: expected little-endian CDR")
+        self.template = bytearray(data)
+        self._stamp_at = [self._find(data, b) for b in stamps]
+        self._tip_at = [self._find(data, b) for b in tips]
+
+    @staticmethod
+    def _find(data, pattern):
+        at = data.find(pattern)
+        if at < 0 or data.find(pattern, at + 1) >= 0:  # pragma: no cover - sentinels are unique by construction
+            raise RuntimeError("MarkerArray template: a sentinel value is missing or repeated")
+        return at
+
+    def fill(self, stamp_ns, tips) -> bytes:
+        """The serialized array at ``stamp_ns`` [ns] with arrow tips ``tips`` [(x, y, z)] [m], one per location."""
+        buf = self.template
+        stamp = struct.pack("<iI", *divmod(int(stamp_ns), NS))
+        for at in self._stamp_at:
+            buf[at:at + 8] = stamp
+        for at, tip in zip(self._tip_at, tips):
+            struct.pack_into("<3d", buf, at, *tip)
+        return bytes(buf)
 
 
 class TwinVisuals:
@@ -99,7 +150,7 @@ class TwinVisuals:
             # Recorded like the other streams: reliable keep-all, throttled by the flow control.
             self._markers = node.create_publisher(MarkerArray, MARKERS_TOPIC, STREAM_QOS,
                                                   qos_overriding_options=overridable())
-            self._array = marker_array(self.locations)
+            self._array = MarkerTemplate(self.locations)
             self._period_ns = int(round(NS / markers_rate_hz))
             self._next_ns = 0
 
@@ -128,12 +179,8 @@ class TwinVisuals:
                 self._next_ns = (t // self._period_ns + 1) * self._period_ns
 
     def _publish_markers(self, stamp_ns, acceleration) -> None:
-        sec, nanosec = divmod(int(stamp_ns), NS)
-        for k, loc in enumerate(self.locations):
-            sphere, arrow = self._array.markers[2 * k], self._array.markers[2 * k + 1]
-            for m in (sphere, arrow):
-                m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
-            tip = arrow.points[1]
-            tip.x, tip.y, tip.z = (float(v) * self.scale for v in acceleration[loc])
-        self._markers.publish(self._array)
+        scale = self.scale
+        tips = [(float(a[0]) * scale, float(a[1]) * scale, float(a[2]) * scale)
+                for a in (acceleration[loc] for loc in self.locations)]
+        self._markers.publish(self._array.fill(stamp_ns, tips))
         self.published["markers"] += 1
