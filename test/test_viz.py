@@ -266,3 +266,40 @@ def test_marker_template_patches_stamps_and_tips():
             assert (arrow.points[1].x, arrow.points[1].y, arrow.points[1].z) == tuple(tips[k])
         for m in msg.markers:
             assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == stamp_ns
+
+
+def _layout_panels(node):
+    if isinstance(node, str):
+        return [node]
+    return _layout_panels(node["first"]) + _layout_panels(node["second"])
+
+
+def test_foxglove_layout_names_what_the_bag_holds(viewed_run):
+    """Every panel of foxglove/crane_twin.json is configured, and every topic and message path it
+    plots exists in a recorded bag (the field walked on a message decoded by rosbags)."""
+    from pathlib import Path
+    layout = json.loads((Path(__file__).resolve().parents[1] / "foxglove" / "crane_twin.json").read_text())
+    panels = _layout_panels(layout["layout"])
+    assert sorted(panels) == sorted(layout["configById"])
+    assert {p.split("!")[0] for p in panels} >= {"3D", "Plot", "DiagnosticSummary", "DiagnosticStatusPanel"}
+    three_d = layout["configById"]["3D!crane"]
+    assert three_d["layers"]["urdf"]["sourceType"] == "topic"
+    topics = {three_d["layers"]["urdf"]["topic"], *three_d["topics"]}
+    paths = [s["value"] for cfg in layout["configById"].values() for s in cfg.get("paths", [])]
+    topics |= {p.split(".")[0] for p in paths}
+    topics |= {cfg["topicToRender"] for cfg in layout["configById"].values() if "topicToRender" in cfg}
+    out, _ = viewed_run
+    first = {}
+    with AnyReader([out], default_typestore=TS) as reader:
+        assert topics <= {c.topic for c in reader.connections}, topics - {c.topic for c in reader.connections}
+        for connection, _t, raw in reader.messages():
+            if connection.topic in topics and connection.topic not in first:
+                first[connection.topic] = reader.deserialize(raw, connection.msgtype)
+    for path in paths:
+        topic, *fields = path.split(".")
+        value = first[topic]
+        for name in fields:
+            value = getattr(value, name)
+        assert isinstance(value, float), path
+    assert any(p.startswith("/crane/seat/imu.") for p in paths) and any(p.startswith("/crane/seat_mount/imu.") for p in paths)
+    assert any(p.startswith("/crane/comfort/running_rms/") for p in paths)
