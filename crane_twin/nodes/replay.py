@@ -270,12 +270,14 @@ def run(bag_path, options, ros_args=None, view_port=None):
     if view_port is not None:
         from crane_twin.view.server import FoxgloveView
         view = FoxgloveView(port=view_port)
-        print(f"crane-twin replay: Foxglove: open {view.url} (Foxglove WebSocket), layout "
-              "foxglove/crane_twin.json", file=sys.stderr, flush=True)
     rclpy.init(args=ros_args)
     node = None
     try:
         node = ReplayNode(bag_path, options, view=view)
+        if view is not None:
+            view.start()  # with every channel of the bag
+            print(f"crane-twin replay: Foxglove: open {view.url} (Foxglove WebSocket), layout "
+                  "foxglove/crane_twin.json", file=sys.stderr, flush=True)
         node.play()
         return node
     except (KeyboardInterrupt, ExternalShutdownException):

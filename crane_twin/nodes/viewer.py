@@ -78,6 +78,7 @@ class ViewerNode(Node):
             self._serve(topic, type_name)
         self._tf = self._tf_source() if derive else None
         self._pending = ([], [])  # stamps, joint positions, for the derived /tf
+        self.view.start()  # every channel exists: a client gets them all in its first advertisement
         self._poller.start()
         self.get_logger().info(f"Foxglove: open {self.view.url} (Foxglove WebSocket), layout "
                                f"foxglove/crane_twin.json; serving {len(self.view.topics)} topics"

@@ -64,7 +64,9 @@ def plot_pose(path, tree, start_ns, end_ns, instants_s=KEY_INSTANTS_S):
         line, points = arm_points(tree, t_ns)
         color = _COLORS[k % len(_COLORS)]
         for ax, (i, j) in ((side, (0, 2)), (top, (0, 1))):
-            ax.plot(line[:, i], line[:, j], "-o", color=color, lw=2, ms=3, label=f"t = {t:g} s")
+            # earlier instants drawn wider, so an arm that has not moved yet still shows beneath
+            ax.plot(line[:, i], line[:, j], "-o", color=color, lw=1.5 + 1.2 * (len(drawn) - 1 - k), ms=3,
+                    label=f"t = {t:g} s", zorder=2 + k)
             ax.plot(line[-1, i], line[-1, j], "s", color=color, ms=7)  # grapple / log
             for carrier, point in points.values():
                 ax.plot([carrier[i], point[i]], [carrier[j], point[j]], ":", color=color, lw=1)

@@ -24,6 +24,8 @@ from crane_twin.errors import CraneTwinError
 __all__ = ["FoxgloveView", "ViewError", "DEFAULT_PORT", "SUBPROTOCOL", "check_port"]
 
 DEFAULT_PORT = 8765
+#: Smallest step of the broadcast time [ns of data time]: 10 ms, the /clock period.
+TIME_STEP_NS = 10_000_000
 #: The WebSocket subprotocol foxglove-sdk speaks (Foxglove's app and the tests connect with it).
 SUBPROTOCOL = "foxglove.sdk.v1"
 
@@ -65,6 +67,13 @@ def _listener_class():
 class FoxgloveView:
     """A Foxglove WebSocket server fed with CDR messages.
 
+    Add the topics known in advance, then :meth:`start`: a client then gets
+    every channel in its first advertisement. (A channel created while a
+    client is connected is advertised at once, but foxglove-sdk 0.30 may
+    refuse a subscription that follows that advertisement within a
+    millisecond, "attempted to subscribe to unknown channel"; Foxglove's app
+    subscribes later, a test client at once.)
+
     Parameters
     ----------
     host : str
@@ -93,16 +102,30 @@ class FoxgloveView:
         self._lock = threading.Lock()
         self._channels = {}
         self._latched = {}  # topic -> last message (bytes, log time) of a latched topic
+        self._time_ns = None  # the last time broadcast
         self._context = foxglove.Context()  # a context of our own: nothing else logs into this server
-        try:
-            self.server = foxglove.start_server(name=name, host=host, port=port, context=self._context,
-                                                capabilities=[Capability.Time],
-                                                server_listener=_listener_class()(self))
-        except Exception as error:  # the SDK raises its own error types (e.g. address in use)
-            raise ViewError(f"cannot serve Foxglove on {host}:{port}: {error}; choose another port "
-                            "with --view-port") from None
+        self._start_args = dict(name=name, host=host, port=port, context=self._context,
+                                capabilities=[Capability.Time], server_listener=_listener_class()(self))
+        self.server = None
         self.host = host
-        self.port = self.server.port
+        self.port = port
+
+    def start(self) -> "FoxgloveView":
+        """Start serving (idempotent); :attr:`port` is then the bound port.
+
+        Raises
+        ------
+        ViewError
+            The port cannot be bound.
+        """
+        if self.server is None:
+            try:
+                self.server = self._foxglove.start_server(**self._start_args)
+            except Exception as error:  # the SDK raises its own error types (e.g. address in use)
+                raise ViewError(f"cannot serve Foxglove on {self.host}:{self.port}: {error}; choose another "
+                                "port with --view-port") from None
+            self.port = self.server.port
+        return self
 
     @property
     def url(self) -> str:
@@ -135,8 +158,18 @@ class FoxgloveView:
         channel.log(bytes(data), log_time=int(log_ns))
 
     def broadcast_time(self, t_ns: int) -> None:
-        """The data's current time [ns] (Foxglove's clock in live mode)."""
-        self.server.broadcast_time(int(t_ns))
+        """The data's current time [ns] (Foxglove's clock in live mode).
+
+        Sent when it has moved on by :data:`TIME_STEP_NS` or gone back (a
+        looped replay): every call is a frame to every client, and a replay
+        calls it per message (8 000 a second).
+        """
+        t_ns = int(t_ns)
+        if self.server is None:
+            return
+        if self._time_ns is None or t_ns < self._time_ns or t_ns - self._time_ns >= TIME_STEP_NS:
+            self._time_ns = t_ns
+            self.server.broadcast_time(t_ns)
 
     def _send_latched(self, topic, client_id):
         with self._lock:
@@ -147,6 +180,6 @@ class FoxgloveView:
 
     def close(self) -> None:
         """Stop the server (idempotent)."""
-        server, self.server = getattr(self, "server", None), None
+        server, self.server = self.server, None
         if server is not None:
             server.stop()
