@@ -303,3 +303,26 @@ def test_foxglove_layout_names_what_the_bag_holds(viewed_run):
         assert isinstance(value, float), path
     assert any(p.startswith("/crane/seat/imu.") for p in paths) and any(p.startswith("/crane/seat_mount/imu.") for p in paths)
     assert any(p.startswith("/crane/comfort/running_rms/") for p in paths)
+
+
+def test_replay_view_derives_tf_for_a_bag_without_it(viewed_run, tmp_path):
+    """A bag of ours recorded without /tf (older ones): the viewer gets TF from its joint states and metadata."""
+    from crane_twin.bag import BagWriter
+    out, _ = viewed_run
+    path = tmp_path / "old" / "old.mcap"
+    with open_bag(out) as reader, BagWriter(path, reader.crane_twin) as bag:
+        topics = {t: ty for t, ty in reader.topics().items() if t not in ("/tf", "/tf_static")}
+        for topic, type_name in topics.items():
+            bag.add_topic(topic, type_name)
+        for topic, _ty, data, log_ns in reader.messages(list(topics)):
+            bag.write(topic, data, log_ns)
+    port = free_port()
+    thread, watched = watch_in_thread(f"ws://127.0.0.1:{port}", WATCHED, 120.0, {"/tf": 10, "/tf_static": 1})
+    proc = cli("replay", str(path.parent), "--view", "--view-port", str(port), "--rate", "0.5")
+    _o, stderr = proc.communicate(timeout=180)
+    thread.join(timeout=30)
+    assert proc.returncode == 0, stderr[-2000:]
+    _info, _channels, got = watched["value"]
+    tf = [decode_tf_message(data) for _log, data in got["/tf"]]
+    assert tf and all(len(m) == 19 for m in tf) and all(log == m[0].stamp_ns for (log, _), m in zip(got["/tf"], tf))
+    assert "crane/seat" in {t.child for t in decode_tf_message(got["/tf_static"][0][1])}

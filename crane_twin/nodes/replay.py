@@ -135,13 +135,41 @@ class ReplayNode(Node):
             for t in wanted if t not in self.unpublishable}
         self.view = view
         self.played_topics = list(wanted)  # published and/or viewed
+        self._derived_tf = None
         if view is not None:
             for t in wanted:
                 view.add_topic(t, available[t], latched=self._latched(t), schema_text=self.reader.schema_text(t))
+            self._derived_tf = self._derive_tf(view, available, wanted)
         self.clock_publisher = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.published = 0
         self.lateness_sum_s = 0.0  # sum over messages of (publish call - scheduled time) [s]
         self.interrupted = False
+
+    def _derive_tf(self, view, available, wanted):
+        """A bag of ours without /tf (older, or derive_tf off): the viewer gets TF from its joint states."""
+        from crane_twin.bag.encode import TF_MESSAGE
+        from crane_twin.view.tf import TF_STATIC_TOPIC, TF_TOPIC, tf_source_from_metadata
+
+        if TF_TOPIC in available or "/crane/joint_states" not in wanted or not self.reader.crane_twin:
+            return None
+        source = tf_source_from_metadata(self.reader.crane_twin)
+        if source is not None:
+            view.add_topic(TF_STATIC_TOPIC, TF_MESSAGE, latched=True)
+            view.add_topic(TF_TOPIC, TF_MESSAGE)
+            view.log(TF_STATIC_TOPIC, source.static_message(0), 0)
+        return source
+
+    def _view_tf(self, data):
+        from crane_twin.bag.decode import decode_joint_state
+        from crane_twin.errors import BagError
+
+        try:
+            stamp, names, position = decode_joint_state(data)
+        except BagError:
+            return
+        order = self._derived_tf.order_of(names)
+        if order is not None:
+            self.view.log("/tf", self._derived_tf.moving_messages([stamp], position[order][None])[0], stamp)
 
     def _latched(self, topic):
         offers = parse_qos_yaml(self.reader.channel_metadata(topic).get("offered_qos_profiles", ""))
@@ -221,6 +249,8 @@ class ReplayNode(Node):
             if view is not None:
                 view.log(topic, data, log_ns)
                 view.broadcast_time(log_ns)
+                if self._derived_tf is not None and topic == "/crane/joint_states":
+                    self._view_tf(data)
             if topic in wanted:
                 wanted[topic].publish(bytes(data))
                 self.published += 1

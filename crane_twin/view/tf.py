@@ -17,7 +17,7 @@ import numpy as np
 from crane_twin.bag.encode import TFEncoder
 from crane_twin.robot import frames
 
-__all__ = ["TfSource", "tf2_msgs_available", "TF_TOPIC", "TF_STATIC_TOPIC"]
+__all__ = ["TfSource", "tf2_msgs_available", "tf_source_from_metadata", "TF_TOPIC", "TF_STATIC_TOPIC"]
 
 TF_TOPIC = "/tf"
 TF_STATIC_TOPIC = "/tf_static"
@@ -132,3 +132,20 @@ class TfSource:
         if sorted(names) != sorted(self.coordinate_names):
             return None
         return np.array([names.index(n) for n in self.coordinate_names])
+
+
+def tf_source_from_metadata(record) -> "TfSource | None":
+    """The TF source of the crane a bag of ours was recorded with, from its ``crane_twin`` record.
+
+    For bags recorded before ``/tf`` was written (or with ``derive_tf: off``):
+    the record holds the case and the full crane parameter set. None when it
+    does not (a foreign bag), or they are not valid.
+    """
+    from crane_twin.errors import CraneTwinError
+    from crane_twin.model.parameters import parameters_from_dict
+
+    try:
+        raw = record["parameters"]["crane"]
+        return TfSource(parameters_from_dict(raw, "the bag's crane_twin record"), record["case"])
+    except (KeyError, TypeError, ValueError, CraneTwinError):
+        return None
