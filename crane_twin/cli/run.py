@@ -98,7 +98,7 @@ def node_overrides(args, out: Path) -> dict:
         "trajectory": dict(common),
         "comfort": {"duration_s": float(args.duration), "report_file": str(out / "report.json")},
         "recorder": {**common, "output": str(out / "run.mcap"), "end_time_s": float(args.duration)},
-        "viewer": {**common, "port": int(getattr(args, "view_port", 8765))},
+        "viewer": {**common, "port": int(getattr(args, "view_port", 8765)), "after_progress": "recorder"},
     }
 
 

@@ -13,6 +13,13 @@ shows the crane (``/robot_description`` + TF) either way.
 The viewer never slows the run: it is no flow-control consumer, and its
 stream subscriptions are best effort (a reliable publisher does not wait for
 a best-effort reader), taken in batches by a :class:`crane_twin.nodes.flow.Poller`.
+Nor does it weaken the run's no-loss start: the simulator starts once each
+stream publisher's DDS matched count reaches the number of its consumers'
+subscriptions, and a viewer subscription matched early could stand in for a
+consumer's not yet matched. With ``after_progress`` (``crane-twin run`` sets
+it to the recorder) the viewer subscribes to the streams only once that
+consumer acknowledged data, i.e. after the simulator's start; the latched
+topics (robot model, static TF, trajectory, report) at once.
 Open ``ws://127.0.0.1:8765`` in Foxglove (Open connection -> Foxglove
 WebSocket) with the layout ``foxglove/crane_twin.json``.
 """
@@ -25,7 +32,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from crane_twin.bag.decode import decode_joint_state
 from crane_twin.bag.encode import TF_MESSAGE
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE
-from crane_twin.nodes.flow import Poller, cdr_stamp_ns
+from crane_twin.nodes.flow import Poller, cdr_stamp_ns, progress_topic
+from crane_twin.nodes.qos import PROGRESS_QOS
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.recorder import (DERIVE_TF, JOINT_STATES, LATCHED_SUB_QOS, LATCHED_TOPICS, LIVE_TF_TOPICS,
                                        RUN_TOPICS, message_class)
@@ -62,6 +70,8 @@ class ViewerNode(Node):
                                     check=lambda n, v: check_choice(n, v, DERIVE_TF))
         self.poll_period_s = ps.declare("poll_period_s", 0.01, "how often queued messages are taken [s of wall "
                                         "time]", float_range=(0.0005, 1.0))
+        self.after_progress = ps.declare("after_progress", "", "subscribe to the streams only once this "
+                                         "consumer (e.g. recorder) acknowledged data; '': at once")
         reject_undeclared_parameters(self)
         derive = self.derive_tf == "on" or (self.derive_tf == "auto" and not tf2_msgs_available())
         if derive:
@@ -70,12 +80,23 @@ class ViewerNode(Node):
         self.clock_ns = 0
         self.served = 0
         self._poller = Poller(self, self.poll_period_s, after=self._after_pass)
-        self._poller.subscribe(message_class("rosgraph_msgs/msg/Clock"), "/clock", self._on_clock, VIEW_QOS)
+        self._start_streams = False
+        self._streams = []
         for topic in self.topic_list:
             type_name = RUN_TOPICS.get(topic) or LIVE_TF_TOPICS.get(topic)
             if type_name is None:
                 continue  # a topic of unknown type: not ours to guess
-            self._serve(topic, type_name)
+            self.view.add_topic(topic, type_name, latched=topic in LATCHED_TOPICS)
+            if topic in LATCHED_TOPICS:
+                self._serve(topic, type_name)
+            else:
+                self._streams.append((topic, type_name))
+        self._streams_pending = bool(self.after_progress)
+        if self._streams_pending:
+            self._poller.subscribe(message_class("rosgraph_msgs/msg/Clock"), progress_topic(self.after_progress),
+                                   self._on_progress, PROGRESS_QOS)
+        else:
+            self._serve_streams()
         self._tf = self._tf_source() if derive else None
         self._pending = ([], [])  # stamps, joint positions, for the derived /tf
         self.view.start()  # every channel exists: a client gets them all in its first advertisement
@@ -93,9 +114,18 @@ class ViewerNode(Node):
         self.view.log(TF_STATIC_TOPIC, source.static_message(0), 0)
         return source
 
+    def _serve_streams(self):
+        for topic, type_name in self._streams:
+            self._serve(topic, type_name)
+        self._poller.subscribe(message_class("rosgraph_msgs/msg/Clock"), "/clock", self._on_clock, VIEW_QOS)
+
+    def _on_progress(self, data, _info):
+        if self._streams_pending and cdr_stamp_ns(data) > 0:
+            self._streams_pending = False
+            self._start_streams = True
+
     def _serve(self, topic, type_name):
         latched = topic in LATCHED_TOPICS
-        self.view.add_topic(topic, type_name, latched=latched)
         stamped = type_name in STAMPED_TYPES
         joint_states = topic == JOINT_STATES
         view = self.view
@@ -117,6 +147,10 @@ class ViewerNode(Node):
         self.clock_ns = cdr_stamp_ns(data)
 
     def _after_pass(self):
+        if self._start_streams:  # (not inside the pass's loop over the subscriptions)
+            self._start_streams = False
+            self._serve_streams()
+            self.get_logger().info(f"{self.after_progress} acknowledged data: serving the streams")
         stamps, rows = self._pending
         if rows:
             for stamp, data in zip(stamps, self._tf.moving_messages(stamps, np.array(rows))):
