@@ -39,6 +39,7 @@
   <test_depend>mcap-ros2-support</test_depend>
   <test_depend>pinocchio</test_depend>
   <test_depend>python3-yourdfpy-pip</test_depend>
+  <test_depend>python3-websockets</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -16,6 +16,7 @@ NODES = {
     "comfort": "crane_twin.nodes.comfort:main",
     "recorder": "crane_twin.nodes.recorder:main",
     "replay": "crane_twin.nodes.replay:main",
+    "viewer": "crane_twin.nodes.viewer:main",
 }
 
 setup(
@@ -27,6 +28,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/foxglove", glob("foxglove/*.json")),
         (f"share/{PACKAGE}/urdf", ["urdf/crane.urdf"]),
     ],
     python_requires=">=3.11",
@@ -47,9 +49,12 @@ setup(
             "ros-jazzy-common-interfaces",
             "ros-jazzy-rmw-fastrtps-cpp",
         ],
-        # pin (Pinocchio) and yourdfpy check the URDF and the dynamics independently (test/test_robot_*.py)
+        # crane-twin run/replay --view: the Foxglove WebSocket server.
+        "view": ["foxglove-sdk>=0.30"],
+        # pin (Pinocchio) and yourdfpy check the URDF and the dynamics independently (test/test_robot_*.py);
+        # websockets + foxglove-sdk: the Foxglove WebSocket client test (test/test_viz.py)
         "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56",
-                 "hypothesis>=6.100"],
+                 "websockets>=12", "foxglove-sdk>=0.30", "hypothesis>=6.100"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
     },
     zip_safe=True,

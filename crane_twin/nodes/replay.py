@@ -9,6 +9,13 @@ contradict the replayed clock when a start offset or loop is used.
 
 Publishers are reliable and volatile (keep last, depth 1000): a reliable
 publisher matches both reliable and best-effort subscriptions.
+
+A topic whose Python interface is not installed (``tf2_msgs`` in a pip-only
+set-up) cannot be published: when no ``--topic`` was named it is left out
+with a note (:attr:`ReplayNode.unpublishable`) instead of failing the
+replay. With a viewer (``crane-twin replay --view``) every message, those
+included, also goes to a :class:`crane_twin.view.server.FoxgloveView` at
+its scheduled time, with the bag's own schema text.
 """
 import importlib
 import re
@@ -41,6 +48,12 @@ def _installed_interface_package(package):
     """Whether ``package`` is registered in the ament index as a rosidl interface package."""
     return any((share / "ament_index" / "resource_index" / "rosidl_interfaces" / package).is_file()
                for share in share_directories())
+
+
+def valid_type_name(type_name):
+    """Whether ``type_name`` is a ROS 2 message type name (``pkg/msg/Type`` or ``pkg/Type``)."""
+    return isinstance(type_name, str) and bool(_INTERFACE_NAME.fullmatch(type_name)
+                                               or _SHORT_NAME.fullmatch(type_name))
 
 
 def message_class(type_name):
@@ -131,7 +144,7 @@ class ReplayNode(Node):
     options : ReplayOptions
     """
 
-    def __init__(self, bag_path, options=ReplayOptions()):
+    def __init__(self, bag_path, options=ReplayOptions(), view=None):
         super().__init__("replay")
         self.bag_path = bag_path
         self.options = options
@@ -143,24 +156,69 @@ class ReplayNode(Node):
             raise BagError(f"topic(s) {', '.join(unknown)} not in {bag_path}; the bag has: "
                            f"{', '.join(sorted(available)) or '(no topics)'}")
         self.topic_publishers = {}
+        #: Topics of a valid type whose Python interface is missing here (tf2_msgs in a
+        #: pip-only set-up): {topic: type}; left out with a note, still served to a viewer.
+        self.unpublishable = {}
         for topic in wanted:
             try:
                 cls = message_class(available[topic])
             except BagError as error:
                 if options.topics:  # asked for by name: an error
                     raise
-                # The bag names the type: one that cannot be trusted is an
-                # unsupported topic, not the end of the replay.
-                self.reader.warnings.append(f"{topic} not replayed: {error}")
+                if valid_type_name(available[topic]):
+                    self.unpublishable[topic] = available[topic]
+                else:
+                    # The bag names the type: one that cannot be trusted is an
+                    # unsupported topic, not the end of the replay.
+                    self.reader.warnings.append(f"{topic} not replayed: {error}")
                 continue
             self.topic_publishers[topic] = self.create_publisher(cls, topic, self.recorded_qos(topic))
-        if not self.topic_publishers:
+        # Only topics of a trusted type are replayed or viewed.
+        wanted = [t for t in wanted if t in self.topic_publishers or t in self.unpublishable]
+        if not self.topic_publishers and view is None:
             raise BagError(f"no topic of {bag_path} can be replayed: "
                            + "; ".join(w for w in self.reader.warnings if " not replayed: " in w))
+        self.view = view
+        self.played_topics = list(wanted)  # published and/or viewed
+        self._derived_tf = None
+        if view is not None:
+            for t in wanted:
+                view.add_topic(t, available[t], latched=self._latched(t), schema_text=self.reader.schema_text(t))
+            self._derived_tf = self._derive_tf(view, available, wanted)
         self.clock_publisher = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.published = 0
         self.lateness_sum_s = 0.0  # sum over messages of (publish call - scheduled time) [s]
         self.interrupted = False
+
+    def _derive_tf(self, view, available, wanted):
+        """A bag of ours without /tf (older, or derive_tf off): the viewer gets TF from its joint states."""
+        from crane_twin.bag.encode import TF_MESSAGE
+        from crane_twin.view.tf import TF_STATIC_TOPIC, TF_TOPIC, tf_source_from_metadata
+
+        if TF_TOPIC in available or "/crane/joint_states" not in wanted or not self.reader.crane_twin:
+            return None
+        source = tf_source_from_metadata(self.reader.crane_twin)
+        if source is not None:
+            view.add_topic(TF_STATIC_TOPIC, TF_MESSAGE, latched=True)
+            view.add_topic(TF_TOPIC, TF_MESSAGE)
+            view.log(TF_STATIC_TOPIC, source.static_message(0), 0)
+        return source
+
+    def _view_tf(self, data):
+        from crane_twin.bag.decode import decode_joint_state
+        from crane_twin.errors import BagError
+
+        try:
+            stamp, names, position = decode_joint_state(data)
+        except BagError:
+            return
+        order = self._derived_tf.order_of(names)
+        if order is not None:
+            self.view.log("/tf", self._derived_tf.moving_messages([stamp], position[order][None])[0], stamp)
+
+    def _latched(self, topic):
+        offers = parse_qos_yaml(self.reader.channel_metadata(topic).get("offered_qos_profiles", ""))
+        return bool(offers) and all(o.get("durability") == "transient_local" for o in offers)
 
     def recorded_qos(self, topic):
         """The QoS to publish ``topic`` with: as rosbag2's play does, the
@@ -209,7 +267,9 @@ class ReplayNode(Node):
         next_clock_ns = None
         before = self.published
         clock_step_ns = int(1e9 / opts.clock_hz) if opts.clock_hz > 0 else 0
-        for topic, _type, data, log_ns in self.reader.messages(list(wanted)):
+        view = self.view
+        topics = self.played_topics if view is not None else list(wanted)
+        for topic, _type, data, log_ns in self.reader.messages(topics):
             if first_ns is None:
                 first_ns = log_ns
             bag_ns = log_ns - first_ns - int(opts.start_offset_s * 1e9)
@@ -237,8 +297,14 @@ class ReplayNode(Node):
                     self._publish_clock(next_clock_ns)
                     next_clock_ns += clock_step_ns
             self.lateness_sum_s += time.perf_counter() - target
-            wanted[topic].publish(bytes(data))
-            self.published += 1
+            if view is not None:
+                view.log(topic, data, log_ns)
+                view.broadcast_time(log_ns)
+                if self._derived_tf is not None and topic == "/crane/joint_states":
+                    self._view_tf(data)
+            if topic in wanted:
+                wanted[topic].publish(bytes(data))
+                self.published += 1
         return self.published - before
 
     def play(self):
@@ -271,18 +337,28 @@ def main(args=None):
     sys.exit(cli_main(["replay", *argv[1:]]))
 
 
-def run(bag_path, options, ros_args=None):
+def run(bag_path, options, ros_args=None, view_port=None):
     """Init rclpy, replay, shut down (the node ``main()`` of the style guide).
+
+    ``view_port``: also serve the replay to Foxglove on this port (None: no viewer).
 
     Returns
     -------
     ReplayNode
         After playing, with ``published`` and ``reader.warnings``.
     """
+    view = None
+    if view_port is not None:
+        from crane_twin.view.server import FoxgloveView
+        view = FoxgloveView(port=view_port)
     rclpy.init(args=ros_args)
     node = None
     try:
-        node = ReplayNode(bag_path, options)
+        node = ReplayNode(bag_path, options, view=view)
+        if view is not None:
+            view.start()  # with every channel of the bag
+            print(f"crane-twin replay: Foxglove: open {view.url} (Foxglove WebSocket), layout "
+                  "foxglove/crane_twin.json", file=sys.stderr, flush=True)
         node.play()
         return node
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -293,3 +369,5 @@ def run(bag_path, options, ros_args=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        if view is not None:
+            view.close()
