@@ -67,8 +67,11 @@ def test_untrusted_topics_are_skipped_with_a_warning(hostile_bag):
     assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr
     assert "replayed 5 messages on 1 topic(s)" in proc.stdout
-    for topic in ("/evil", "/noschema", "/foreign"):
+    for topic in ("/evil", "/noschema"):  # names that are no message type: never imported, a warning
         assert f"warning: {topic} not replayed: cannot replay type" in proc.stderr
+    # A well-formed name of a package that is no installed interface package is
+    # not imported either; like tf2_msgs in a pip-only set-up it is only noted.
+    assert "note: not published on ROS (no Python interface installed): /foreign (os/msg/Path)" in proc.stderr
     assert "/good: offered_qos_profiles '[1, 2]' is not a list of QoS profiles" in proc.stderr
 
 
