@@ -92,3 +92,39 @@ def test_progress_is_held_back_within_the_interval_and_sent_by_flush(node):
     progress.flush()     # the interval has passed: sent now
     _until(lambda: gate.poll() >= 0 and gate.progress["flow_test_consumer"] == 7)
     assert progress.last_ns == 7
+
+
+def test_destroying_a_node_mid_pass_waits_for_the_poller_and_raises_nothing():
+    """The shutdown race of issue 11: a node destroyed while its poller's thread is in a
+    pass (a fixture that skips ``shutdown``, a bounded wait that ran out under load) used
+    to fail in that thread with ``InvalidHandle: ... destruction was requested``."""
+    import threading
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node("flow_race", context=context)
+    errors, got, entered = [], [], threading.Event()
+    previous_hook = threading.excepthook
+    threading.excepthook = lambda args: errors.append(args.exc_value)
+    try:
+        pub = node.create_publisher(String, "/flow_test/race", STREAM_QOS)
+
+        def slow(data, info):
+            entered.set()
+            time.sleep(0.3)  # the pass is still running when destroy_node is called
+            got.append(bytes(data))
+
+        poller = Poller(node, 0.002)
+        poller.subscribe(String, "/flow_test/race", slow, STREAM_QOS)
+        poller.start()
+        _until(lambda: pub.get_subscription_count() == 1)
+        for i in range(3):
+            pub.publish(String(data=f"m{i}"))
+        assert entered.wait(10.0)
+        node.destroy_node()  # without poller.stop(): it must stop and join the thread first
+        assert not poller._thread._thread.is_alive()
+        assert poller._thread._error is None
+        assert 1 <= len(got) <= 3
+    finally:
+        threading.excepthook = previous_hook
+        rclpy.try_shutdown(context=context)
+    assert errors == []

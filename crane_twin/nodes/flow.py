@@ -6,8 +6,10 @@ when both share two cores. Reliable keep-all QoS alone never drops a
 message, but then the readers' histories grow without bound and the run's
 end is not known to anybody. So every consumer that must see every message
 (the recorder, the comfort node) publishes its *progress* on
-``/crane/progress/<node>`` (``rosgraph_msgs/Clock``, latched): the
+``/crane/_progress/<node>`` (``builtin_interfaces/msg/Time``, latched): the
 simulation time up to which it has taken every message of its streams. The
+``_`` token makes it a hidden topic (``ros2 topic list`` shows it only with
+``--include-hidden-topics``): it is the twin's internal handshake, not data. The
 simulator publishes a block only while the slowest consumer is at most
 ``flow_window_s`` of simulation time behind, and finishes only when every
 consumer has acknowledged the end. Nothing in the numerics depends on this
@@ -27,7 +29,8 @@ import threading
 import time
 
 from rclpy.callback_groups import CallbackGroup
-from rosgraph_msgs.msg import Clock
+from builtin_interfaces.msg import Time
+from rclpy.exceptions import InvalidHandle
 
 from crane_twin.nodes.convert import NS, time_ns
 from crane_twin.nodes.qos import PROGRESS_QOS
@@ -35,7 +38,8 @@ from crane_twin.nodes.qos import PROGRESS_QOS
 __all__ = ["PROGRESS_PREFIX", "progress_topic", "ProgressPublisher", "ProgressGate", "drain", "cdr_stamp_ns",
            "publishers_matched", "PolledGroup", "Poller", "NodeThread"]
 
-PROGRESS_PREFIX = "/crane/progress"
+#: Hidden (a token starting with "_"): internal flow control, not a data stream.
+PROGRESS_PREFIX = "/crane/_progress"
 
 _LE = struct.Struct("<iI")
 _BE = struct.Struct(">iI")
@@ -97,7 +101,7 @@ class ProgressPublisher:
     """
 
     def __init__(self, node, name=None, min_interval_s=0.002):
-        self._pub = node.create_publisher(Clock, progress_topic(name or node.get_name()), PROGRESS_QOS)
+        self._pub = node.create_publisher(Time, progress_topic(name or node.get_name()), PROGRESS_QOS)
         self._interval_ns = int(min_interval_s * 1e9)
         self._sent_at = 0
         self._pending = None
@@ -121,8 +125,8 @@ class ProgressPublisher:
                 self._send(self._pending, now)
 
     def _send(self, t_ns, now):
-        msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), NS)
+        msg = Time()
+        msg.sec, msg.nanosec = divmod(int(t_ns), NS)
         self._pub.publish(msg)
         self.last_ns = t_ns
         self._pending = None
@@ -141,20 +145,20 @@ class ProgressGate:
     ----------
     node : rclpy.node.Node
     consumers : sequence of str
-        Node names whose ``/crane/progress/<name>`` must be heard.
+        Node names whose ``/crane/_progress/<name>`` must be heard.
     """
 
     def __init__(self, node, consumers):
         self.consumers = tuple(consumers)
         self.progress = dict.fromkeys(self.consumers)
         group = PolledGroup()
-        self._handlers = [(node.create_subscription(Clock, progress_topic(c), _never_called, PROGRESS_QOS,
+        self._handlers = [(node.create_subscription(Time, progress_topic(c), _never_called, PROGRESS_QOS,
                                                     callback_group=group), self._taker(c))
                           for c in self.consumers]
 
     def _taker(self, name):
         def take(msg, _info):
-            self.progress[name] = time_ns(msg.clock)
+            self.progress[name] = time_ns(msg)
         return take
 
     def poll(self) -> int:
@@ -240,6 +244,7 @@ class NodeThread:
         self._error = None
         self._wake = node.create_guard_condition(self.raise_error)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        _join_before_destroy(node, self)
 
     def start(self):
         self._thread.start()
@@ -254,8 +259,12 @@ class NodeThread:
             error, self._error = self._error, None
             raise error
 
-    def stop(self, timeout_s=5.0):
-        """Set :attr:`stop_event` and wait up to ``timeout_s`` for the thread (idempotent)."""
+    def stop(self, timeout_s=None):
+        """Set :attr:`stop_event` and wait for the thread to end (idempotent).
+
+        ``timeout_s`` [s] bounds the wait (None: until the current pass is
+        over); the node's ``destroy_node`` waits without a bound anyway.
+        """
         self.stop_event.set()
         if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join(timeout=timeout_s)
@@ -263,10 +272,37 @@ class NodeThread:
     def _run(self):
         try:
             self._target()
-        except BaseException as error:  # raised again in the executor's thread
-            self._error = error
+        except BaseException as error:
+            # An entity that went away while stopping loses nothing (that pass
+            # was the last); anything else is raised again in the executor's thread.
+            if not (self.stop_event.is_set() and isinstance(error, InvalidHandle)):
+                self._error = error
         if not self.stop_event.is_set():
             self._wake.trigger()
+
+
+def _join_before_destroy(node, thread):
+    """Make ``node.destroy_node()`` stop and join ``thread`` before it destroys anything.
+
+    Why: destroying the node destroys the subscriptions, publishers and
+    guard condition the thread uses, and a pass still running then fails
+    with ``InvalidHandle: cannot use Destroyable because destruction was
+    requested``. The owners stop their threads in their ``shutdown``; this
+    covers every other order (a fixture that destroys the node directly, a
+    ``shutdown`` whose bounded wait ran out under load, a constructor that
+    failed half-way). Done on the instance, so plain ``rclpy`` nodes get it too.
+    """
+    threads = node.__dict__.get("_crane_twin_threads")
+    if threads is None:
+        threads = node._crane_twin_threads = []
+        destroy = node.destroy_node
+
+        def destroy_node():
+            for t in threads:
+                t.stop()
+            return destroy()
+        node.destroy_node = destroy_node
+    threads.append(thread)
 
 
 class Poller:
@@ -297,11 +333,17 @@ class Poller:
         Polling period [s of wall time].
     after : callable(), optional
         Called after a pass that took at least one message.
+    ready : callable() -> bool, optional
+        No pass runs before it returns true (messages wait in the readers),
+        e.g. :attr:`crane_twin.nodes.guard.DomainGuard.ready`: a node that may
+        yet turn out to share its domain with another run takes and
+        publishes nothing.
     """
 
-    def __init__(self, node, period_s=0.005, after=None):
+    def __init__(self, node, period_s=0.005, after=None, ready=None):
         self.node = node
         self.period_s = float(period_s)
+        self._ready = ready
         self.group = PolledGroup()
         self.lock = threading.RLock()
         self._entries = []
@@ -343,7 +385,8 @@ class Poller:
 
     def _run(self):
         while not self._thread.stop_event.wait(self.period_s):
-            self.poll()
+            if self._ready is None or self._ready():
+                self.poll()
 
 
 def _never_called(msg):  # pragma: no cover - the executor never runs a PolledGroup
