@@ -19,7 +19,7 @@ locations, and publishes
 
 Samples are fed in header-stamp order and the batches are split exactly at
 the publishing and report instants, so every published figure is
-deterministic. Progress is acknowledged on ``/crane/progress/comfort``.
+deterministic. Progress is acknowledged on ``/crane/_progress/comfort``.
 """
 from __future__ import annotations
 
@@ -44,7 +44,8 @@ from crane_twin.errors import ConfigError, CraneTwinError, SignalError
 from crane_twin.nodes.runtime import EXIT_USER_ERROR, reject_undeclared_parameters
 from crane_twin.nodes.convert import (NS, VECTOR_OFFSET, cdr_stamped_vector, comfort_level,
                                       diagnostic_status, time_msg)
-from crane_twin.nodes.flow import Poller, ProgressGate, ProgressPublisher, publishers_matched
+from crane_twin.nodes.flow import Poller, ProgressGate, ProgressPublisher, progress_topic, publishers_matched
+from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import LATCHED_QOS, STREAM_QOS, overridable
 
@@ -122,7 +123,11 @@ class ComfortNode(Node):
         self._stamps = {loc: [] for loc in self.locations}
         self._values = {loc: [] for loc in self.locations}
         self._subs = {}
-        self._poller = Poller(self, self.poll_period_s, after=self._process)
+        owned = ["/crane/comfort", "/crane/comfort/report", progress_topic(self.get_name())]
+        if self.publish_weighted:
+            owned += [f"/crane/comfort/weighted/{loc}" for loc in self.locations]
+        self.guard = declare_guard(self, ps, owned)
+        self._poller = Poller(self, self.poll_period_s, after=self._process, ready=lambda: self.guard.ready)
         for loc, topic in zip(self.locations, topics):
             # Raw: the node needs the stamp and three doubles of each message.
             self._subs[loc] = self._poller.subscribe(msg_class, topic, self._taker(loc), STREAM_QOS, raw=True)
@@ -155,7 +160,7 @@ class ComfortNode(Node):
     def _announce(self):
         outputs = [self._diag_pub, *[pub for pub, _ in self._weighted.values()]]
         self._gate.poll()
-        if self._gate.heard_all and publishers_matched(self, outputs, self.consumers):
+        if self.guard.ready and self._gate.heard_all and publishers_matched(self, outputs, self.consumers):
             with self._poller.lock:
                 self.progress.publish(0)
             self._announcer.cancel()

@@ -13,7 +13,7 @@ other is looked up in the graph), plus, with ``discover: true``, every
 topic that appears in the graph and does not match ``exclude``.
 
 Progress (:mod:`crane_twin.nodes.flow`): the smallest header stamp reached
-over ``progress_topics`` is acknowledged on ``/crane/progress/recorder``;
+over ``progress_topics`` is acknowledged on ``/crane/_progress/recorder``;
 with ``end_time_s > 0`` the node finishes by itself once every progress
 topic reached the end and every ``wait_for_topics`` topic delivered a
 message (plus ``linger_s`` of wall time for stragglers). SIGINT/SIGTERM
@@ -39,7 +39,8 @@ from crane_twin.cases import CASE_NAMES, DEFAULT_CASE
 from crane_twin.errors import ConfigError
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.convert import NS
-from crane_twin.nodes.flow import Poller, ProgressPublisher, cdr_stamp_ns
+from crane_twin.nodes.flow import Poller, ProgressPublisher, cdr_stamp_ns, progress_topic
+from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import STREAM_QOS
 
@@ -93,8 +94,9 @@ class RecorderNode(Node):
         self.output = ps.declare("output", "run.mcap", "MCAP file to write (its directory is created)")
         self.topic_list = [t for t in ps.declare("topics", list(RUN_TOPICS), "topics to record") if t]
         self.discover = ps.declare("discover", False, "also record every topic that appears in the graph")
-        self.exclude = ps.declare("exclude", r"^/crane/progress/|^/rosout$|^/parameter_events$",
-                                  "regular expression of topics never recorded")
+        self.exclude = ps.declare("exclude", r"/_|^/rosout$|^/parameter_events$",
+                                  "regular expression of topics never recorded (default: hidden topics, "
+                                  "whose name has a token starting with _, and rclpy's own)")
         self.progress_topics = [t for t in ps.declare("progress_topics", PROGRESS_TOPICS,
                                                       "stamped streams that measure progress") if t]
         self.end_time_s = ps.declare("end_time_s", 0.0, "finish when every progress topic reached this "
@@ -111,6 +113,7 @@ class RecorderNode(Node):
         self.crane_config = ps.declare("crane_config", "", "crane parameter file, for the metadata record")
         self.parameter_files = [f for f in ps.declare("parameter_files", [""], "node parameter files of "
                                                       "the run, copied into the metadata record") if f]
+        self.guard = declare_guard(self, ps, [progress_topic(self.get_name())])
         reject_undeclared_parameters(self)
         try:
             self._exclude = re.compile(self.exclude)
@@ -140,18 +143,33 @@ class RecorderNode(Node):
                     "recorder": {"topics": self.topic_list, "end_time_s": self.end_time_s,
                                  "parameter_files": self.parameter_files}}
         self.bag = BagWriter(self.output, metadata)
+        try:
+            self._start_recording()
+        except BaseException:
+            # E.g. SIGTERM during start-up: rclpy's handler shut the context
+            # down, so the next create_subscription raises RCLError ("context
+            # is not valid"). No node is returned for run_node to shut down:
+            # close the bag here, so that a signal leaves a finished file.
+            poller = getattr(self, "_poller", None)
+            if poller is not None:
+                poller.stop()
+            self.bag.close()
+            raise
+
+    def _start_recording(self):
+        """Subscriptions, progress, timers and the poller (the bag is open)."""
         self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
         self._subs = {}
         self._types = {}
         self._last = {}
         self._seen = set()
-        self._poller = Poller(self, self.poll_period_s, after=self._acknowledge)
+        self._poller = Poller(self, self.poll_period_s, after=self._acknowledge, ready=lambda: self.guard.ready)
         for topic in self.topic_list:
             if topic in RUN_TOPICS:
                 self._subscribe(topic, RUN_TOPICS[topic])
         self.progress = ProgressPublisher(self)
         self._poller.every_pass.append(self.progress.flush)
-        self.progress.publish(0)
+        self._announced = False  # progress 0, once the domain guard has settled (_discover)
         self.create_timer(0.5 if self.discover else 0.1, self._locked(self._discover), clock=self._wall)
         self.create_timer(1.0, self._locked(self.bag.flush), clock=self._wall)
         self.finished = False
@@ -172,6 +190,9 @@ class RecorderNode(Node):
         """Subscribe to listed topics of unknown type (and any topic, with discover) once the graph shows
         them; declare a channel as soon as its publishers are known, before their messages flow (the
         schema look-up takes a few ms per type, which would otherwise stall the first messages)."""
+        if not self._announced and self.guard.ready:
+            self.progress.publish(0)
+            self._announced = True
         for topic in self._subs:
             if topic not in self._seen and self.count_publishers(topic) > 0:
                 self._add_channel(topic)

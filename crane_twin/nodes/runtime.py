@@ -43,6 +43,10 @@ def reject_undeclared_parameters(node):
                           f"not declared by node '{node.get_name()}'; its parameters are: {', '.join(declared)}")
 
 
+def _first_line(error) -> str:
+    return (str(error).strip().splitlines() or [""])[0]
+
+
 def run_node(factory, name, args=None) -> int:
     """Create the node with ``factory()``, spin it, clean up; return the exit code.
 
@@ -71,6 +75,16 @@ def run_node(factory, name, args=None) -> int:
     except CraneTwinError as error:
         print(f"{name}: error: {error}", file=sys.stderr, flush=True)
         code = EXIT_USER_ERROR
+    except Exception as error:
+        if rclpy.ok():
+            raise  # a bug: keep its traceback
+        # SIGINT/SIGTERM shut the context down while the node was being built
+        # or between two calls into rcl: rcl then refuses with RCLError
+        # ("context is not valid"). That is a stop, not a fault; the node's
+        # own clean-up (the recorder's bag) ran in its constructor or runs below.
+        print(f"{name}: stopped by a signal ({type(error).__name__}: {_first_line(error)})",
+              file=sys.stderr, flush=True)
+        code = 0
     finally:
         # The clean-up (closing the bag, writing the report) must not be cut
         # short: a SIGINT that rclpy has already turned into a shutdown would

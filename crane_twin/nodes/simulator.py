@@ -51,6 +51,7 @@ from crane_twin.errors import CraneTwinError
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.convert import NS, ImuFiller, joint_state_msg, time_msg, trajectory_knots
 from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
+from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.pipeline import STEP_RATE_HZ, TwinStream
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
@@ -115,7 +116,7 @@ class SimulatorNode(Node):
         self.setpoint_timeout_s = ps.declare("setpoint_timeout_s", 30.0, "deadline for the first trajectory "
                                              "and for the consumers [s of wall time]", float_range=(0.1, 3600.0))
         self.consumers = list(ps.declare("consumers", ["recorder", "comfort"], "node names whose "
-                                         "/crane/progress/<name> acknowledgements throttle the simulator; "
+                                         "/crane/_progress/<name> acknowledgements throttle the simulator; "
                                          "empty: no flow control"))
         self.flow_window_s = ps.declare("flow_window_s", 0.0, "how far the simulator may run ahead of "
                                         "its slowest consumer [s of simulation time]; 0: automatic "
@@ -137,6 +138,8 @@ class SimulatorNode(Node):
                                              "needs CAP_SYS_NICE or an rtprio limit, else a warning and "
                                              "normal scheduling); 0: normal scheduling",
                                              int_range=(0, 99))
+        self.guard = declare_guard(self, ps, [*(imu_topic(loc) for loc in IMU_FRAME), "/crane/joint_states",
+                                              "/clock"])
         reject_undeclared_parameters(self)
         if self.consumers == [""]:
             self.consumers = []
@@ -228,7 +231,8 @@ class SimulatorNode(Node):
         self._stepper.raise_error()
         if self.state == "waiting":
             self.gate.poll()
-            ready = (self.have_setpoints or not self.wait_for_setpoints) and self._consumers_matched()
+            ready = (self.guard.ready and (self.have_setpoints or not self.wait_for_setpoints)
+                     and self._consumers_matched())
             if ready:
                 self._start()
             elif now - self._t_created > self.setpoint_timeout_s:
