@@ -19,7 +19,7 @@ from pathlib import Path
 
 from crane_twin.errors import CraneTwinError
 
-__all__ = ["OutputError", "check_target", "staged_directory"]
+__all__ = ["OutputError", "check_target", "staged_directory", "new_staging", "replace_directory"]
 
 STAGING_PREFIX = ".staging-"
 
@@ -93,15 +93,27 @@ def staged_directory(target, overwrite: bool = True):
         The staging folder to write into (empty, on the same file system).
     """
     target = check_target(target, overwrite)
-    staging = target.parent / f"{STAGING_PREFIX}{target.name}-{os.getpid()}"
-    shutil.rmtree(staging, ignore_errors=True)  # a stale one of a dead process with our pid
-    staging.mkdir()
+    staging = new_staging(target)
     try:
         yield staging
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     replace_directory(staging, target)
+
+
+def new_staging(target: Path) -> Path:
+    """A fresh, empty staging folder beside ``target`` (same file system), named for this process.
+
+    Parameters
+    ----------
+    target : Path
+        The checked target (:func:`check_target`).
+    """
+    staging = target.parent / f"{STAGING_PREFIX}{target.name}-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)  # a stale one of a dead process with our pid
+    staging.mkdir()
+    return staging
 
 
 def replace_directory(new: Path, target: Path) -> None:

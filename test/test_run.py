@@ -145,9 +145,12 @@ def test_sigint_mid_run_leaves_a_valid_bag(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", CLI, "run", "--case", CASE, "--out", str(tmp_path), "--quiet",
                              "--duration", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ))
-    log = tmp_path / "logs" / "simulator.log"
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and "integrating" not in (log.read_text() if log.exists() else ""):
+
+    def log_text():  # the run writes beside --out until it is complete
+        logs = list(tmp_path.parent.glob(f".staging-{tmp_path.name}-*/logs/simulator.log"))
+        return logs[0].read_text() if logs else ""
+    while time.monotonic() < deadline and "integrating" not in log_text():
         time.sleep(0.1)
     time.sleep(1.5)
     proc.send_signal(signal.SIGINT)

@@ -11,12 +11,25 @@ and leaves in DIR:
   run), the schema ``crane-twin analyze`` writes, plus a ``run`` block;
 - ``logs/<node>.log``: each node's output.
 
+Nothing in DIR changes until the run is complete: the nodes write into a
+staging folder beside it, which replaces DIR whole at the end. A failed or
+interrupted run leaves DIR as it was; what it did write (a finished bag,
+the logs) goes to DIR itself if DIR was empty or absent, else to
+``DIR.partial`` beside it (docs/failure.md). The bag's state is checked on
+disk before it is reported, and an unfinished one is rewritten finished.
+
+Domain: a ROS domain of its own is leased (as ``study`` does), unless
+``--domain-id`` or ``ROS_DOMAIN_ID`` chooses one (to share it with live
+controllers); two runs that meet on one domain stop the younger
+(:mod:`crane_twin.nodes.guard`).
+
 Children get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and (unless set)
 ``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS``, so Fast DDS delivers
 samples from its own thread while the simulator integrates.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -28,6 +41,7 @@ from pathlib import Path
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.outputs import check_target, new_staging, replace_directory
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
 NODES = ("simulator", "recorder", "comfort", "trajectory")
@@ -35,6 +49,8 @@ NODES = ("simulator", "recorder", "comfort", "trajectory")
 REAL_TIME_BATCH_NODES = ("comfort", "recorder")
 #: Wall time [s] a node gets to exit after SIGINT before it is killed.
 STOP_GRACE_S = 10.0
+#: ROS domain IDs a user may choose (rmw_fastrtps accepts 0-232).
+DOMAIN_ID_MIN, DOMAIN_ID_MAX = 0, 232
 
 
 class RunError(CraneTwinError):
@@ -57,6 +73,9 @@ def add_arguments(parser):
     parser.add_argument("--timeout", type=float, default=None,
                         help="wall-clock limit of the run [s] (default 120 + 10 x duration)")
     parser.add_argument("--quiet", action="store_true", help="do not print the comfort table")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help=f"ROS domain of the nodes ({DOMAIN_ID_MIN}-{DOMAIN_ID_MAX}; default: ROS_DOMAIN_ID "
+                             "if set, else a free domain leased for the run)")
 
 
 def nodes_config_path() -> Path:
@@ -152,7 +171,9 @@ def _batch_and_die_with_parent():
 
 
 def _die_with_parent():
-    """preexec_fn: the child gets SIGTERM if crane-twin run dies (Linux prctl PR_SET_PDEATHSIG)."""
+    """preexec_fn: the child gets SIGTERM if crane-twin run dies (Linux prctl PR_SET_PDEATHSIG),
+    and the signals that were blocked while it was spawned (:func:`_spawning`) back."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
     try:
         import ctypes
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
@@ -163,9 +184,11 @@ def _die_with_parent():
 class Child:
     """One node process with its log file."""
 
-    def __init__(self, name, argv, env, log_path, batch=False):
+    def __init__(self, name, argv, env, log_path, batch=False, shown_log_path=None):
         self.name = name
         self.log_path = log_path
+        #: Where the log will be when the user reads a message (the run's final folder).
+        self.shown_log_path = shown_log_path or log_path
         self._log = open(log_path, "w")
         self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL,
@@ -212,48 +235,134 @@ def _check(args):
     for p in args.params:
         if not p.is_file():
             raise ConfigError(f"--params {p}: no such file")
+    if args.domain_id is not None and not DOMAIN_ID_MIN <= args.domain_id <= DOMAIN_ID_MAX:
+        raise ConfigError(f"--domain-id {args.domain_id} out of range; allowed {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX}")
+    return check_target(args.out)
+
+
+#: The signals that stop a run (Ctrl-C, `kill`).
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+class _StopSignals:
+    """SIGINT and SIGTERM stop the run: the first raises KeyboardInterrupt, later ones wait.
+
+    Installed over whatever disposition the process inherited: a shell
+    running ``crane-twin run &`` from a script starts it with SIGINT
+    ignored, and it must still stop on SIGINT. Once stopping (the first
+    signal, a failure or the end), further signals are noted and ignored, so
+    that they cannot cut short the nodes' stop or the bag's check.
+    """
+
+    def __init__(self):
+        self.stopping = False
+        self.received = []
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame):
+        self.received.append(signal.Signals(signum).name)
+        if not self.stopping:
+            self.stopping = True
+            raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _spawning():
+    """Block SIGINT/SIGTERM while a child is spawned and registered (the child unblocks them).
+
+    A signal arriving in the middle of Popen would otherwise leave a child
+    started but unknown to the stop path; blocked, it is delivered (and
+    raises KeyboardInterrupt) right after, with the child in the list.
+    """
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
-        (args.out / "logs").mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create output directory {args.out}: {exc.strerror}") from None
-    for stale in ("report.json", "run.mcap", "metadata.yaml"):
-        (args.out / stale).unlink(missing_ok=True)
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
-def _sigterm(signum, frame):
-    raise KeyboardInterrupt  # stop the nodes through the same path as Ctrl-C
+@contextlib.contextmanager
+def ros_domain(domain_id=None):
+    """The run's ROS domain: ``(id, how chosen)``.
+
+    ``domain_id`` (``--domain-id``) or a set ``ROS_DOMAIN_ID`` is the user's
+    choice (a domain shared on purpose, e.g. with live controllers); else a
+    free domain is leased for the run (:func:`crane_twin.study.domains.lease_domain`).
+    """
+    if domain_id is not None:
+        yield int(domain_id), "--domain-id"
+        return
+    given = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if given:
+        if not given.isdigit() or not DOMAIN_ID_MIN <= int(given) <= DOMAIN_ID_MAX:
+            raise ConfigError(f"ROS_DOMAIN_ID={given!r} is not a domain ID; allowed {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX}"
+                              " (or leave it unset for a free one)")
+        yield int(given), "ROS_DOMAIN_ID"
+        return
+    from crane_twin.study.domains import lease_domain
+    with lease_domain() as leased:
+        yield leased, "leased: free on this host; set ROS_DOMAIN_ID or --domain-id to share one"
+
+
+def partial_folder(target: Path) -> Path:
+    """Where a failed or interrupted run leaves what it wrote: ``target`` itself if it is
+    absent or empty (nothing to lose), else ``<target>.partial`` beside it."""
+    if not target.exists() or not any(target.iterdir()):
+        return target
+    return target.with_name(target.name + ".partial")
 
 
 def run(args) -> int:
-    _check(args)
-    if hasattr(signal, "SIGTERM"):
-        signal.signal(signal.SIGTERM, _sigterm)
-    out = args.out.resolve()
+    signals = _StopSignals()  # first: from here on SIGINT/SIGTERM stop the run through one path
+    target = _check(args)
+    with ros_domain(args.domain_id) as (domain, how):
+        staging = new_staging(target)
+        keep = partial_folder(target)
+        try:
+            wall, names = _run_nodes(args, staging, target, keep, domain, how, signals)
+            return _finish(args, staging, target, wall, names)
+        except BaseException as error:
+            signals.stopping = True
+            _keep_partial(staging, target, keep, error)
+            raise
+
+
+def _run_nodes(args, staging, target, keep, domain, how, signals):
+    """Start the nodes with their outputs in ``staging``, wait for the end, stop them all.
+
+    Returns the wall time [s] and the node names; raises RunError (a node
+    failed, --timeout) or KeyboardInterrupt (SIGINT/SIGTERM) after the stop.
+    """
+    (staging / "logs").mkdir()
     base = nodes_config_path()
-    overrides = node_overrides(args, out)
+    overrides = node_overrides(args, staging)
     overrides["recorder"]["parameter_files"] = [str(base)] + [str(p.resolve()) for p in args.params]
-    env = child_env(out / "logs", args.real_time)
+    from crane_twin.nodes.guard import new_run_id
+    run_id = new_run_id()
+    env = child_env(staging / "logs", args.real_time)
+    env["ROS_DOMAIN_ID"] = str(domain)
     timeout = args.timeout if args.timeout is not None else 120.0 + 10.0 * args.duration
     names = [n for n in NODES if n not in set(args.without)]
     children = {}
     wall0 = time.monotonic()
-    interrupted = False
     try:
         for name in names:
             argv = [sys.executable, "-m", f"crane_twin.nodes.{name}", "--ros-args", "--params-file", str(base)]
             for p in args.params:
                 argv += ["--params-file", str(p.resolve())]
-            for key, value in overrides[name].items():
+            for key, value in {**overrides[name], "run_id": run_id}.items():
                 argv += ["-p", f"{key}:={_ros_value(value)}"]
-            children[name] = Child(name, argv, env, out / "logs" / f"{name}.log",
-                                   batch=args.real_time and name in REAL_TIME_BATCH_NODES)
+            with _spawning():
+                children[name] = Child(name, argv, env, staging / "logs" / f"{name}.log",
+                                       batch=args.real_time and name in REAL_TIME_BATCH_NODES,
+                                       shown_log_path=keep / "logs" / f"{name}.log")
         print(f"crane-twin run: {args.case}, {args.duration:g} s{' in real time' if args.real_time else ''}, "
-              f"nodes {', '.join(names)} (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), logs in "
-              f"{out / 'logs'}", file=sys.stderr, flush=True)
-        _wait(children, out / "report.json", wall0 + timeout, timeout)
-    except KeyboardInterrupt:
-        interrupted = True
+              f"nodes {', '.join(names)}, ROS domain {domain} ({how}); writing beside {target}, moved "
+              f"into place when complete", file=sys.stderr, flush=True)
+        _wait(children, staging / "report.json", wall0 + timeout, timeout)
     finally:
+        signals.stopping = True  # from here on a signal cannot cut the stop short
         # Nodes without an end of their own (or all, on failure/interrupt): SIGINT, deadline, kill.
         # All at once (each node shuts down in parallel), then one shared deadline.
         order = [children[n] for n in ("simulator", "trajectory", "comfort", "recorder") if n in children]
@@ -262,26 +371,46 @@ def run(args) -> int:
         deadline = time.monotonic() + STOP_GRACE_S
         for child in order:
             child.stop(deadline)
-    wall = time.monotonic() - wall0
-    if interrupted:
-        print(f"crane-twin run: interrupted after {wall:.1f} s; the recorder closed {out / 'run.mcap'}",
-              file=sys.stderr)
-        return 130
-    report_path = out / "report.json"
+    return time.monotonic() - wall0, names
+
+
+def _keep_partial(staging, target, keep, error):
+    """After a failure or an interrupt: make the bag finished (or absent), move what was written
+    to ``keep`` and say, from what is on disk, what is where."""
+    from crane_twin.bag.check import finish_bag
+    bag = finish_bag(staging / "run.mcap")
+    try:
+        replace_directory(staging, keep)
+        where = keep
+    except CraneTwinError as move_error:
+        where = staging
+        print(f"crane-twin run: {move_error}; the partial run stays in {staging}", file=sys.stderr)
+    what = "interrupted" if isinstance(error, KeyboardInterrupt) else "failed"
+    old = "" if keep == target else f"; {target} (the earlier run) is unchanged"
+    print(f"crane-twin run: {what}; kept what it wrote in {where}: run.mcap: {bag.describe()}{old}",
+          file=sys.stderr, flush=True)
+
+
+def _finish(args, staging, target, wall, names) -> int:
+    """The complete run: check the bag, add the run block to the report, move the folder into place."""
+    from crane_twin.bag.check import inspect_bag
+    bag = inspect_bag(staging / "run.mcap")
+    if not bag.finished:
+        raise RunError(f"the recorder exited 0 but left {target / 'run.mcap'} as {bag.describe()}")
+    report_path = staging / "report.json"
     report = json.loads(report_path.read_text())
-    stats = _read_json(out / "logs" / "simulator_stats.json")
+    stats = _read_json(staging / "logs" / "simulator_stats.json")
     report["run"] = {"case": args.case, "duration_s": float(args.duration), "real_time": bool(args.real_time),
-                     "wall_s": wall, "bag": str(out / "run.mcap"), "nodes": names,
+                     "wall_s": wall, "bag": str(target / "run.mcap"), "nodes": names,
                      "simulator": stats}
-    tmp = report_path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    os.replace(tmp, report_path)
+    report_path.write_text(json.dumps(report, indent=2) + "\n")
+    replace_directory(staging, target)
     if not args.quiet:
         print(format_report(report))
     rtf = stats.get("real_time_factor") if stats else None
     print(f"crane-twin run: done in {wall:.1f} s wall"
           + (f" (integration real-time factor {rtf:.2f})" if rtf else "")
-          + f"; wrote {out / 'run.mcap'} and {report_path}", file=sys.stderr)
+          + f"; wrote {target / 'run.mcap'} ({bag.describe()}) and {target / 'report.json'}", file=sys.stderr)
     return 0
 
 
@@ -299,7 +428,7 @@ def _wait(children, report_path, deadline, timeout):
             code = child.returncode
             if code is not None and (code != 0 or name in ("comfort", "trajectory")):
                 raise RunError(f"node {name} exited with code {code} before the end of the run; "
-                               f"last lines of {child.log_path}:\n{child.tail()}")
+                               f"last lines of {child.shown_log_path}:\n{child.tail()}")
         sim = children.get("simulator")
         rec = children.get("recorder")
         if (sim.returncode == 0 and (rec is None or rec.returncode == 0) and report_path.is_file()):
