@@ -3,7 +3,7 @@
 Each case runs as its own ``crane-twin run`` (all ROS nodes, recorder, MCAP)
 with a leased ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``,
 so concurrent cases never see each other. Its console output goes to
-``DIR/<case>/run.log``; the outcome carries the case's report dict back to
+``DIR/<case>/run.log`` (written beside the folder while the run lasts); the outcome carries the case's report dict back to
 the study (also across a Dask cluster).
 """
 import json
@@ -84,6 +84,21 @@ def _tail(path, lines=12):
         return ""
 
 
+def _settle_log(log_path, directory, returncode, started):
+    """Move the run's console log into the folder its outputs went to; its new path.
+
+    A complete run's outputs are in ``directory``; a failed run's in
+    ``directory`` if it was empty, else in a ``<case>.partial`` beside it
+    made since ``started`` (wall clock [s]).
+    """
+    partial = directory.with_name(directory.name + ".partial")
+    fresh = partial.is_dir() and partial.stat().st_mtime >= started
+    home = partial if returncode != 0 and fresh else directory
+    home.mkdir(parents=True, exist_ok=True)
+    os.replace(log_path, home / "run.log")
+    return home / "run.log"
+
+
 def run_case(task):
     """Run one case to completion; never raises for a failing run.
 
@@ -94,9 +109,13 @@ def run_case(task):
         ``report.json``; otherwise ``message`` says why, with the log's tail.
     """
     directory = Path(task.out_dir) / task.case
-    directory.mkdir(parents=True, exist_ok=True)
-    log_path = directory / "run.log"
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    # Beside the case folder while the run lasts: crane-twin run replaces that
+    # folder whole when it is complete (and keeps a failed run's files in it
+    # only if it was empty), so a log inside it would be lost or in the way.
+    log_path = directory.parent / f".{task.case}.run.log"
     start = time.monotonic()
+    started = time.time()
     with lease_domain(task.domain_base) as domain_id:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         with open(log_path, "w") as log:
@@ -107,6 +126,7 @@ def run_case(task):
             except subprocess.TimeoutExpired:
                 returncode = None
     elapsed = time.monotonic() - start
+    log_path = _settle_log(log_path, directory, returncode, started)
     files = sorted(p.name for p in directory.iterdir())
     outcome = CaseOutcome(task.case, False, str(directory), elapsed, domain_id=domain_id, files=files)
     if returncode is None:
