@@ -113,23 +113,34 @@ def test_sigint_stops_a_run_started_with_sigint_ignored(tmp_path):
     assert proc.returncode == 130, err[-3000:]
     state = inspect_bag(out / "run.mcap")
     assert state.finished and state.messages > 0 and not state.recovered
-    assert f"kept what it wrote in {out}: run.mcap: finished MCAP, {state.messages} messages" in err
+    assert f"kept what it wrote in {out}: run.mcap: finished MCAP, {state.messages} message" in err
     from mcap.reader import make_reader
     with open(out / "run.mcap", "rb") as f:
         assert make_reader(f).get_summary().statistics.message_count == state.messages
 
 
 def test_sigterm_at_random_moments_of_start_up_never_claims_an_unfinished_bag(tmp_path):
+    """Two moments counted from the run's first line (the nodes spawned: imports, construction),
+    two from the moment the recorder's bag appears (however long start-up takes on a loaded
+    machine: the rest of the recorder's construction, the wait for the consumers, the start)."""
     rng = np.random.default_rng(11)
-    moments = sorted(rng.uniform(0.5, 8.0, size=4).round(2).tolist())
+    moments = [("spawned", t) for t in rng.uniform(0.0, 4.0, size=2).round(2).tolist()] + \
+              [("bag opened", t) for t in rng.uniform(0.0, 1.5, size=2).round(2).tolist()]
     seen = []
     for i, moment in enumerate(moments):
         out = tmp_path / f"out{i}"
         proc = subprocess.Popen(_argv(out, "--duration", "30"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True, env=dict(os.environ))
-        time.sleep(moment)
+        first = proc.stderr.readline()
+        assert first.startswith("crane-twin run: "), first
+        if moment[0] == "bag opened":
+            deadline = time.monotonic() + 120
+            while not list(tmp_path.glob(f".staging-{out.name}-*/run.mcap")) and time.monotonic() < deadline:
+                time.sleep(0.02)
+        time.sleep(moment[1])
         proc.send_signal(signal.SIGTERM)
         _out, err = proc.communicate(timeout=90)
+        err = first + err
         if proc.returncode == -signal.SIGTERM:
             # Still in Python's start-up, before crane-twin run took the signal over: it had
             # started nothing, so there is nothing on disk and nothing was claimed.
@@ -144,7 +155,7 @@ def test_sigterm_at_random_moments_of_start_up_never_claims_an_unfinished_bag(tm
         if state.exists:
             assert state.finished, (moment, state, err[-2000:])
             assert claim.startswith(f"finished MCAP, {'rewritten from the recorder' if state.recovered else ''}")
-            assert f"{state.messages} messages" in claim
+            assert f"{state.messages} message" in claim
         else:
             assert claim.startswith("no bag was written"), (moment, err[-2000:])
         assert "UNFINISHED" not in err
@@ -208,3 +219,22 @@ def test_a_second_publisher_of_an_owned_topic_stops_a_node_naming_it(tmp_path):
         assert "Traceback" not in text, text
         if code == 2:
             assert "/crane/drive_setpoints has 2 publishers" in text and "must be its only publisher" in text, text
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.003, 0.01])
+def test_sigterm_while_the_recorder_is_being_built_leaves_a_finished_bag(tmp_path, delay_s):
+    """The recorder's constructor has opened its bag; SIGTERM now makes rclpy shut the context
+    down, and its next create_* raises ``RCLError: ... context is not valid`` (issue 11: the
+    bag was left without a footer and a traceback printed)."""
+    bag = tmp_path / "x.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "crane_twin.nodes.recorder", "--ros-args", "-p",
+                             f"output:={bag}"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ))
+    deadline = time.monotonic() + 120
+    while not bag.exists() and time.monotonic() < deadline:
+        time.sleep(0.0005)
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGTERM)
+    out = proc.communicate(timeout=60)[0]
+    assert proc.returncode == 0 and "Traceback" not in out, out
+    assert inspect_bag(bag).finished, out

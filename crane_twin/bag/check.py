@@ -57,11 +57,12 @@ class BagState:
         """One phrase for the user, e.g. ``finished MCAP, 1234 messages (checked)``."""
         if not self.exists:
             return "no bag was written"
+        count = f"{self.messages} message{'' if self.messages == 1 else 's'}"
         if self.finished:
             how = "rewritten from the recorder's unfinished file, " if self.recovered else ""
-            return f"finished MCAP, {how}{self.messages} messages (checked: footer, summary, every chunk)"
+            return f"finished MCAP, {how}{count} (checked: footer, summary, every chunk)"
         lost = f"; {self.warnings[0]}" if self.warnings else ""
-        return f"UNFINISHED MCAP, {self.messages} messages readable{lost}"
+        return f"UNFINISHED MCAP, {count} readable{lost}"
 
 
 def _has_magics(path: Path) -> bool:

@@ -379,6 +379,7 @@ def _keep_partial(staging, target, keep, error):
     to ``keep`` and say, from what is on disk, what is where."""
     from crane_twin.bag.check import finish_bag
     bag = finish_bag(staging / "run.mcap")
+    replaced = keep != target and keep.exists()
     try:
         replace_directory(staging, keep)
         where = keep
@@ -387,6 +388,8 @@ def _keep_partial(staging, target, keep, error):
         print(f"crane-twin run: {move_error}; the partial run stays in {staging}", file=sys.stderr)
     what = "interrupted" if isinstance(error, KeyboardInterrupt) else "failed"
     old = "" if keep == target else f"; {target} (the earlier run) is unchanged"
+    if replaced and where == keep:
+        old += f" (an earlier partial run in {keep.name} was replaced)"
     print(f"crane-twin run: {what}; kept what it wrote in {where}: run.mcap: {bag.describe()}{old}",
           file=sys.stderr, flush=True)
 

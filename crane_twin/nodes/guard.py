@@ -49,7 +49,7 @@ SETTLE_S = 1.5
 #: How long a second publisher on an owned topic may stay unexplained [s of wall time].
 GRACE_S = 2.0
 #: Check period of the owned topics [s of wall time] (each executor wake-up costs ~0.5 ms).
-CHECK_S = 0.25
+CHECK_S = 0.5
 
 
 class DomainConflict(CraneTwinError):

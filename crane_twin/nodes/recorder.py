@@ -154,6 +154,8 @@ class RecorderNode(Node):
             if poller is not None:
                 poller.stop()
             self.bag.close()
+            print(f"[recorder] stopped while starting; closed {self.output}: "
+                  f"{sum(self.bag.message_counts.values())} messages", file=sys.stderr, flush=True)
             raise
 
     def _start_recording(self):

@@ -72,6 +72,8 @@ def run_node(factory, name, args=None) -> int:
         code = int(getattr(node, "exit_code", 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
+        if node is None:
+            print(f"{name}: stopped by a signal while starting", file=sys.stderr, flush=True)
     except CraneTwinError as error:
         print(f"{name}: error: {error}", file=sys.stderr, flush=True)
         code = EXIT_USER_ERROR
