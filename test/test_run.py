@@ -142,9 +142,11 @@ def test_without_trajectory_the_twin_holds_its_equilibrium(tmp_path):
 
 
 def test_sigint_mid_run_leaves_a_valid_bag(tmp_path):
+    """Started as ``crane-twin run ... &`` in a script would be, with SIGINT ignored: SIGINT still
+    stops it (issue 11), and its last line says what is on disk, as checked."""
     proc = subprocess.Popen([sys.executable, "-c", CLI, "run", "--case", CASE, "--out", str(tmp_path), "--quiet",
                              "--duration", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
+                            env=dict(os.environ), preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     deadline = time.monotonic() + 120
 
     def log_text():  # the run writes beside --out until it is complete
@@ -162,7 +164,9 @@ def test_sigint_mid_run_leaves_a_valid_bag(tmp_path):
     assert 0 < n < 30_000
     from mcap.reader import make_reader
     with open(tmp_path / "run.mcap", "rb") as f:
-        assert make_reader(f).get_summary().statistics.message_count > n
+        total = make_reader(f).get_summary().statistics.message_count
+    assert total > n
+    assert f"kept what it wrote in {tmp_path}: run.mcap: finished MCAP, {total} messages (checked" in err
 
 
 def test_a_failing_node_fails_the_run_with_its_message(tmp_path):

@@ -2,8 +2,10 @@
 
 - a failed run leaves an existing ``--out`` byte-identical (what it wrote goes to ``DIR.partial``);
 - a complete run replaces ``--out`` whole, leaks no staging path, leases a domain of its own;
-- SIGINT stops a run started with SIGINT ignored (``cmd &`` in a script), with a finished MCAP;
-- SIGTERM at seeded random moments of start-up leaves no bag or a finished one, and says which;
+- SIGINT stops a run started with SIGINT ignored (``cmd &`` in a script), with a finished MCAP
+  (``test_run.py::test_sigint_mid_run_leaves_a_valid_bag``);
+- SIGTERM at seeded random moments of start-up leaves no bag or a finished one, and says which
+  (also SIGTERM to a recorder that is being built);
 - two runs on one explicit domain: one clean bag and one clear refusal;
 - two publishers of an owned topic (nodes without a run id) both stop, naming the topic.
 """
@@ -43,21 +45,6 @@ def _earlier_run(folder):
     return _snapshot(folder)
 
 
-def _staging_log(out, node="simulator"):
-    found = sorted(out.parent.glob(f".staging-{out.name}-*/logs/{node}.log"))
-    return found[0] if found else None
-
-
-def _wait_for_log(out, text, timeout_s=120):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        log = _staging_log(out)
-        if log is not None and text in log.read_text(errors="replace"):
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"{text!r} never appeared in the simulator's log")
-
-
 def test_a_failed_run_leaves_the_earlier_run_byte_identical(tmp_path):
     out = tmp_path / "out"
     before = _earlier_run(out)
@@ -94,29 +81,6 @@ def test_a_complete_run_replaces_the_folder_whole_and_leases_a_domain(tmp_path):
     reader = open_bag(out / "run.mcap")
     assert ".staging-" not in repr(reader.metadata)
     assert reader.complete and not reader.warnings
-
-
-def test_sigint_stops_a_run_started_with_sigint_ignored(tmp_path):
-    """``crane-twin run ... &`` in a script: the shell starts it with SIGINT ignored."""
-    out = tmp_path / "out"
-    proc = subprocess.Popen(_argv(out, "--duration", "30"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=dict(os.environ),
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-    try:
-        _wait_for_log(out, "integrating")
-        time.sleep(1.0)
-        proc.send_signal(signal.SIGINT)
-        _out, err = proc.communicate(timeout=90)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, err[-3000:]
-    state = inspect_bag(out / "run.mcap")
-    assert state.finished and state.messages > 0 and not state.recovered
-    assert f"kept what it wrote in {out}: run.mcap: finished MCAP, {state.messages} message" in err
-    from mcap.reader import make_reader
-    with open(out / "run.mcap", "rb") as f:
-        assert make_reader(f).get_summary().statistics.message_count == state.messages
 
 
 def test_sigterm_at_random_moments_of_start_up_never_claims_an_unfinished_bag(tmp_path):
