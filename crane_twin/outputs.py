@@ -19,7 +19,8 @@ from pathlib import Path
 
 from crane_twin.errors import CraneTwinError
 
-__all__ = ["OutputError", "check_target", "staged_directory", "new_staging", "replace_directory"]
+__all__ = ["OutputError", "check_inputs_outside", "check_target", "output_errors", "staged_directory",
+           "new_staging", "replace_directory"]
 
 STAGING_PREFIX = ".staging-"
 
@@ -30,6 +31,9 @@ class OutputError(CraneTwinError):
 
 def _writable_parent(target: Path) -> Path:
     parent = target.parent
+    blocking = next((p for p in (parent, *parent.parents) if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise OutputError(f"--out {target}: {blocking} is a file, not a folder")
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -58,12 +62,16 @@ def check_target(target, overwrite: bool = True) -> Path:
     Raises
     ------
     OutputError
-        ``target`` is a file, or a non-empty folder with ``overwrite`` false,
-        or its parent cannot be written.
+        ``target`` is a file, a read-only folder, or a non-empty folder with
+        ``overwrite`` false, or its parent cannot be written.
     """
     target = Path(target).expanduser().absolute()
     if target.exists() and not target.is_dir():
         raise OutputError(f"--out {target} is a file, not a folder")
+    if target.is_dir() and not os.access(target, os.W_OK | os.X_OK):
+        # Replacing it would still work (the swap renames it in its parent),
+        # but a folder made read-only is one its owner meant to keep.
+        raise OutputError(f"--out {target} is read-only; make it writable to replace it, or give another folder")
     if not overwrite and target.is_dir() and any(target.iterdir()):
         raise OutputError(f"--out {target} is not empty; give --overwrite to replace it, or another folder")
     _writable_parent(target)
@@ -112,7 +120,11 @@ def new_staging(target: Path) -> Path:
     """
     staging = target.parent / f"{STAGING_PREFIX}{target.name}-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)  # a stale one of a dead process with our pid
-    staging.mkdir()
+    try:
+        staging.mkdir()
+    except OSError as error:  # read-only or immutable parent (os.access says yes to root)
+        raise OutputError(f"cannot write into {target.parent}: {error.strerror} (the new output is staged "
+                          f"beside {target.name} and moved into place)") from None
     return staging
 
 
@@ -138,3 +150,47 @@ def replace_directory(new: Path, target: Path) -> None:
                           f"what was there is unchanged") from None
     if had_old:
         shutil.rmtree(backup, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def output_errors(target):
+    """Turn an ``OSError`` while writing results for ``target`` into an :class:`OutputError`.
+
+    Used inside :func:`staged_directory` at the CLI boundary: a full disk or
+    a file that cannot be created ends in one line naming ``target`` and the
+    reason, and (staged) leaves ``target`` as it was. Only ``OSError`` is
+    converted; anything else keeps its traceback.
+    """
+    try:
+        yield
+    except OSError as error:
+        name = Path(error.filename).name if error.filename else ""
+        raise OutputError(f"cannot write the results for {target}{f' ({name})' if name else ''}: "
+                          f"{error.strerror or error}; {target} is unchanged") from None
+
+
+def check_inputs_outside(target, inputs, what: str = "input") -> None:
+    """Refuse input files that lie inside ``target``, which the new output replaces whole.
+
+    Parameters
+    ----------
+    target : path-like
+        The output folder.
+    inputs : iterable of path-like or None
+        The command's input files and folders (None entries are skipped).
+    what : str
+        What the inputs are, for the message.
+
+    Raises
+    ------
+    OutputError
+        An input is ``target`` or inside it.
+    """
+    root = Path(target).expanduser().resolve()
+    for item in inputs:
+        if item is None:
+            continue
+        path = Path(item).expanduser().resolve()
+        if path == root or root in path.parents:
+            raise OutputError(f"--out {target} holds the {what} {item}; the results replace --out as a "
+                              f"whole, so give another folder")

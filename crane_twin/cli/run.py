@@ -42,6 +42,8 @@ from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import ConfigError, CraneTwinError
 from crane_twin.outputs import check_target, new_staging, replace_directory
+from crane_twin.cli.options import number
+from crane_twin.model.precompile import announce_compile
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
 NODES = ("simulator", "recorder", "comfort", "trajectory")
@@ -60,7 +62,7 @@ class RunError(CraneTwinError):
 def add_arguments(parser):
     parser.add_argument("--case", default=DEFAULT_CASE, help=f"load case (default {DEFAULT_CASE}; see `crane-twin cases`)")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
-    parser.add_argument("--duration", type=float, default=RUN_DURATION_S,
+    parser.add_argument("--duration", type=number("duration"), default=RUN_DURATION_S,
                         help=f"simulated time [s] (default {RUN_DURATION_S:g}; comfort indices at t = 13 s "
                              "or the end of a shorter run)")
     parser.add_argument("--without", action="append", default=[], choices=["trajectory"],
@@ -70,10 +72,10 @@ def add_arguments(parser):
     parser.add_argument("--config", type=Path, default=None, help="crane parameter file (config/crane.yaml format)")
     parser.add_argument("--params", type=Path, action="append", default=[],
                         help="extra ROS parameter file (node_name: ros__parameters: ...), after config/nodes.yaml")
-    parser.add_argument("--timeout", type=float, default=None,
+    parser.add_argument("--timeout", type=number("timeout"), default=None,
                         help="wall-clock limit of the run [s] (default 120 + 10 x duration)")
     parser.add_argument("--quiet", action="store_true", help="do not print the comfort table")
-    parser.add_argument("--domain-id", type=int, default=None,
+    parser.add_argument("--domain-id", type=number("domain_id"), default=None,
                         help=f"ROS domain of the nodes ({DOMAIN_ID_MIN}-{DOMAIN_ID_MAX}; default: ROS_DOMAIN_ID "
                              "if set, else a free domain leased for the run)")
 
@@ -232,11 +234,12 @@ def _check(args):
             raise ConfigError(f"--config {args.config}: no such file; give a crane parameter file in the "
                               f"format of {default_config_path()} (the default when --config is left out)")
         load_parameters(args.config)
+    from crane_twin.nodes.paramfile import load_ros_parameter_file
     for p in args.params:
         if not p.is_file():
             raise ConfigError(f"--params {p}: no such file")
-    if args.domain_id is not None and not DOMAIN_ID_MIN <= args.domain_id <= DOMAIN_ID_MAX:
-        raise ConfigError(f"--domain-id {args.domain_id} out of range; allowed {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX}")
+    for p in [nodes_config_path(), *args.params]:
+        load_ros_parameter_file(p)  # bounded, strict: one line before any node starts
     return check_target(args.out)
 
 
@@ -251,14 +254,24 @@ class _StopSignals:
     running ``crane-twin run &`` from a script starts it with SIGINT
     ignored, and it must still stop on SIGINT. Once stopping (the first
     signal, a failure or the end), further signals are noted and ignored, so
-    that they cannot cut short the nodes' stop or the bag's check.
+    that they cannot cut short the nodes' stop or the bag's check. A
+    context manager: the previous handlers come back when the run is over
+    (``crane_twin.cli.main`` may be called in-process, e.g. by tests).
     """
 
     def __init__(self):
         self.stopping = False
         self.received = []
+        self._previous = {}
+
+    def __enter__(self):
         for sig in STOP_SIGNALS:
-            signal.signal(sig, self._handle)
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
     def _handle(self, signum, frame):
         self.received.append(signal.Signals(signum).name)
@@ -314,18 +327,19 @@ def partial_folder(target: Path) -> Path:
 
 
 def run(args) -> int:
-    signals = _StopSignals()  # first: from here on SIGINT/SIGTERM stop the run through one path
-    target = _check(args)
-    with ros_domain(args.domain_id) as (domain, how):
-        staging = new_staging(target)
-        keep = partial_folder(target)
-        try:
-            wall, names = _run_nodes(args, staging, target, keep, domain, how, signals)
-            return _finish(args, staging, target, wall, names)
-        except BaseException as error:
-            signals.stopping = True
-            _keep_partial(staging, target, keep, error)
-            raise
+    # First: from here on SIGINT/SIGTERM stop the run through one path.
+    with _StopSignals() as signals:
+        target = _check(args)
+        with ros_domain(args.domain_id) as (domain, how):
+            staging = new_staging(target)
+            keep = partial_folder(target)
+            try:
+                wall, names = _run_nodes(args, staging, target, keep, domain, how, signals)
+                return _finish(args, staging, target, wall, names)
+            except BaseException as error:
+                signals.stopping = True
+                _keep_partial(staging, target, keep, error)
+                raise
 
 
 def _run_nodes(args, staging, target, keep, domain, how, signals):
@@ -360,6 +374,7 @@ def _run_nodes(args, staging, target, keep, domain, how, signals):
         print(f"crane-twin run: {args.case}, {args.duration:g} s{' in real time' if args.real_time else ''}, "
               f"nodes {', '.join(names)}, ROS domain {domain} ({how}); writing beside {target}, moved "
               f"into place when complete", file=sys.stderr, flush=True)
+        announce_compile()  # else the simulator node compiles numba's kernel silently, into its log
         _wait(children, staging / "report.json", wall0 + timeout, timeout)
     finally:
         signals.stopping = True  # from here on a signal cannot cut the stop short

@@ -3,7 +3,7 @@
 Each case runs as its own ``crane-twin run`` (all ROS nodes, recorder, MCAP)
 with a leased ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``,
 so concurrent cases never see each other. Its console output goes to
-``DIR/<case>/run.log`` (written beside the folder while the run lasts); the outcome carries the case's report dict back to
+``DIR/<case>/run.log``; the outcome carries the case's report dict back to
 the study (also across a Dask cluster).
 """
 import json
@@ -109,24 +109,24 @@ def run_case(task):
         ``report.json``; otherwise ``message`` says why, with the log's tail.
     """
     directory = Path(task.out_dir) / task.case
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    # Beside the case folder while the run lasts: crane-twin run replaces that
-    # folder whole when it is complete (and keeps a failed run's files in it
-    # only if it was empty), so a log inside it would be lost or in the way.
-    log_path = directory.parent / f".{task.case}.run.log"
+    # The console log goes beside the case's folder while the run is on:
+    # `crane-twin run` may replace its --out folder whole when it finishes
+    # (staged outputs), which would take a log inside it along.
+    live_log = Path(task.out_dir) / f".{task.case}.run.log"
+    Path(task.out_dir).mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
     started = time.time()
     with lease_domain(task.domain_base) as domain_id:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        with open(log_path, "w") as log:
+        with open(live_log, "w") as log:
             try:
                 proc = subprocess.run(run_command(task), env=env, stdout=log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, timeout=task.timeout_s)
                 returncode = proc.returncode
             except subprocess.TimeoutExpired:
                 returncode = None
+    log_path = _settle_log(live_log, directory, returncode, started)
     elapsed = time.monotonic() - start
-    log_path = _settle_log(log_path, directory, returncode, started)
     files = sorted(p.name for p in directory.iterdir())
     outcome = CaseOutcome(task.case, False, str(directory), elapsed, domain_id=domain_id, files=files)
     if returncode is None:
