@@ -19,7 +19,8 @@ from pathlib import Path
 
 from crane_twin.errors import CraneTwinError
 
-__all__ = ["OutputError", "check_inputs_outside", "check_target", "output_errors", "staged_directory"]
+__all__ = ["OutputError", "check_inputs_outside", "check_target", "output_errors", "staged_directory",
+           "new_staging", "replace_directory"]
 
 STAGING_PREFIX = ".staging-"
 
@@ -100,6 +101,23 @@ def staged_directory(target, overwrite: bool = True):
         The staging folder to write into (empty, on the same file system).
     """
     target = check_target(target, overwrite)
+    staging = new_staging(target)
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    replace_directory(staging, target)
+
+
+def new_staging(target: Path) -> Path:
+    """A fresh, empty staging folder beside ``target`` (same file system), named for this process.
+
+    Parameters
+    ----------
+    target : Path
+        The checked target (:func:`check_target`).
+    """
     staging = target.parent / f"{STAGING_PREFIX}{target.name}-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)  # a stale one of a dead process with our pid
     try:
@@ -107,12 +125,7 @@ def staged_directory(target, overwrite: bool = True):
     except OSError as error:  # read-only or immutable parent (os.access says yes to root)
         raise OutputError(f"cannot write into {target.parent}: {error.strerror} (the new output is staged "
                           f"beside {target.name} and moved into place)") from None
-    try:
-        yield staging
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    replace_directory(staging, target)
+    return staging
 
 
 def replace_directory(new: Path, target: Path) -> None:

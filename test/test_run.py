@@ -146,12 +146,17 @@ def test_without_trajectory_the_twin_holds_its_equilibrium(tmp_path):
 
 
 def test_sigint_mid_run_leaves_a_valid_bag(tmp_path):
+    """Started as ``crane-twin run ... &`` in a script would be, with SIGINT ignored: SIGINT still
+    stops it (issue 11), and its last line says what is on disk, as checked."""
     proc = subprocess.Popen([sys.executable, "-c", CLI, "run", "--case", CASE, "--out", str(tmp_path), "--quiet",
                              "--duration", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
-    log = tmp_path / "logs" / "simulator.log"
+                            env=dict(os.environ), preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and "integrating" not in (log.read_text() if log.exists() else ""):
+
+    def log_text():  # the run writes beside --out until it is complete
+        logs = list(tmp_path.parent.glob(f".staging-{tmp_path.name}-*/logs/simulator.log"))
+        return logs[0].read_text() if logs else ""
+    while time.monotonic() < deadline and "integrating" not in log_text():
         time.sleep(0.1)
     time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
@@ -163,7 +168,9 @@ def test_sigint_mid_run_leaves_a_valid_bag(tmp_path):
     assert 0 < n < 30_000
     from mcap.reader import make_reader
     with open(tmp_path / "run.mcap", "rb") as f:
-        assert make_reader(f).get_summary().statistics.message_count > n
+        total = make_reader(f).get_summary().statistics.message_count
+    assert total > n
+    assert f"kept what it wrote in {tmp_path}: run.mcap: finished MCAP, {total} messages (checked" in err
 
 
 def test_a_failing_node_fails_the_run_with_its_message(tmp_path):

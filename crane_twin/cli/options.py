@@ -105,6 +105,8 @@ NUMBERS: dict[str, Number] = {
     # study
     "jobs": Number(int, 1, 256, "", False, "cases at once"),
     "domain_base": Number(int, 0, 232, "", False, "first ROS_DOMAIN_ID (DDS allows 0-232)"),
+    # run
+    "domain_id": Number(int, 0, 232, "", False, "the run's ROS_DOMAIN_ID (DDS allows 0-232)"),
     # analyze
     "analysis_rate": Number(float, 1.0, 1e5, "Hz", False, "resampling rate"),
     "max_gap": Number(float, 0.0, 60.0, "s", False, "longest gap bridged by interpolation"),
@@ -115,6 +117,8 @@ NUMBERS: dict[str, Number] = {
     "start_offset": Number(float, 0.0, _MAX_RECORD_S, "s", False, "bag time skipped"),
     "clock_hz": Number(float, 0.0, 1e4, "Hz", False, "/clock rate (0 = before every message)"),
     "wait_s": Number(float, 0.0, 3600.0, "s", False, "wait for subscribers"),
+    # run, replay --view
+    "view_port": Number(int, 1, 65535, "", False, "TCP port of the Foxglove WebSocket server"),
 }
 
 

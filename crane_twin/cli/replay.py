@@ -30,7 +30,7 @@ def add_arguments(parser):
     parser.add_argument("--view", action="store_true",
                         help="also serve the replay to Foxglove (WebSocket, ws://127.0.0.1:PORT), every "
                              "topic with the bag's own schemas, /tf included")
-    parser.add_argument("--view-port", type=int, default=8765, metavar="PORT",
+    parser.add_argument("--view-port", type=number("view_port"), default=8765, metavar="PORT",
                         help="TCP port of the --view server (default 8765)")
 
 

@@ -33,6 +33,7 @@ from crane_twin.bag.decode import decode_joint_state
 from crane_twin.bag.encode import TF_MESSAGE
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE
 from crane_twin.nodes.flow import Poller, cdr_stamp_ns, progress_topic
+from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.qos import PROGRESS_QOS
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.recorder import (DERIVE_TF, JOINT_STATES, LATCHED_SUB_QOS, LATCHED_TOPICS, LIVE_TF_TOPICS,
@@ -72,6 +73,8 @@ class ViewerNode(Node):
                                         "time]", float_range=(0.0005, 1.0))
         self.after_progress = ps.declare("after_progress", "", "subscribe to the streams only once this "
                                          "consumer (e.g. recorder) acknowledged data; '': at once")
+        # Publishes nothing of its own; the guard still stops it when a younger run claims the domain.
+        self.guard = declare_guard(self, ps, [])
         reject_undeclared_parameters(self)
         derive = self.derive_tf == "on" or (self.derive_tf == "auto" and not tf2_msgs_available())
         if derive:
@@ -93,7 +96,7 @@ class ViewerNode(Node):
                 self._streams.append((topic, type_name))
         self._streams_pending = bool(self.after_progress)
         if self._streams_pending:
-            self._poller.subscribe(message_class("rosgraph_msgs/msg/Clock"), progress_topic(self.after_progress),
+            self._poller.subscribe(message_class("builtin_interfaces/msg/Time"), progress_topic(self.after_progress),
                                    self._on_progress, PROGRESS_QOS)
         else:
             self._serve_streams()

@@ -84,6 +84,21 @@ def _tail(path, lines=12):
         return ""
 
 
+def _settle_log(log_path, directory, returncode, started):
+    """Move the run's console log into the folder its outputs went to; its new path.
+
+    A complete run's outputs are in ``directory``; a failed run's in
+    ``directory`` if it was empty, else in a ``<case>.partial`` beside it
+    made since ``started`` (wall clock [s]).
+    """
+    partial = directory.with_name(directory.name + ".partial")
+    fresh = partial.is_dir() and partial.stat().st_mtime >= started
+    home = partial if returncode != 0 and fresh else directory
+    home.mkdir(parents=True, exist_ok=True)
+    os.replace(log_path, home / "run.log")
+    return home / "run.log"
+
+
 def run_case(task):
     """Run one case to completion; never raises for a failing run.
 
@@ -94,13 +109,13 @@ def run_case(task):
         ``report.json``; otherwise ``message`` says why, with the log's tail.
     """
     directory = Path(task.out_dir) / task.case
-    log_path = directory / "run.log"
     # The console log goes beside the case's folder while the run is on:
     # `crane-twin run` may replace its --out folder whole when it finishes
     # (staged outputs), which would take a log inside it along.
     live_log = Path(task.out_dir) / f".{task.case}.run.log"
     Path(task.out_dir).mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
+    started = time.time()
     with lease_domain(task.domain_base) as domain_id:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         with open(live_log, "w") as log:
@@ -110,8 +125,7 @@ def run_case(task):
                 returncode = proc.returncode
             except subprocess.TimeoutExpired:
                 returncode = None
-    directory.mkdir(parents=True, exist_ok=True)
-    os.replace(live_log, log_path)
+    log_path = _settle_log(live_log, directory, returncode, started)
     elapsed = time.monotonic() - start
     files = sorted(p.name for p in directory.iterdir())
     outcome = CaseOutcome(task.case, False, str(directory), elapsed, domain_id=domain_id, files=files)
