@@ -162,7 +162,10 @@ class RecorderNode(Node):
                     # JSON sorts the keys of parameters.nodes.
                     "recorder": {"topics": self.topic_list, "end_time_s": self.end_time_s,
                                  "parameter_files": self.parameter_files}}
-        derive = self.derive_tf == "on" or (self.derive_tf == "auto" and not tf2_msgs_available())
+        # TF is derived from the joint states this recorder records: without them
+        # (a recorder of foreign topics only) there is nothing to derive it from.
+        derive = JOINT_STATES in self.topic_list and (
+            self.derive_tf == "on" or (self.derive_tf == "auto" and not tf2_msgs_available()))
         if derive:
             # Our own /tf: the live topics (if listed) are not subscribed, so one writer per topic.
             self.topic_list = [t for t in self.topic_list if t not in LIVE_TF_TOPICS]
