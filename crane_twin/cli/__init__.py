@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "analyze": ("crane_twin.cli.analyze", "comfort report of one or more bags"),
     "replay": ("crane_twin.cli.replay", "publish a bag's messages with their timing"),
     "study": ("crane_twin.cli.study", "run the paper's load-case study"),
+    "sweep": ("crane_twin.cli.sweep", "sweep parameters and cases in-process: results, plots, Pareto front"),
 }
 
 
