@@ -2,7 +2,10 @@
 
 ``Simulator.advance`` is what both ``crane-twin simulate`` (via
 :func:`simulate`) and the ROS simulator node call; it integrates a block of
-10 kHz RK4 steps inside the compiled kernel.
+10 kHz RK4 steps inside the compiled kernel. The step can be chosen
+(``step_ns``, :func:`check_step`), so that a run can be repeated at half the
+step with the same output rates (the convergence check,
+:mod:`crane_twin.design.convergence`); the ROS node always uses ``DT_NS``.
 """
 from __future__ import annotations
 
@@ -14,14 +17,14 @@ import numpy as np
 
 from crane_twin.cases import parse_case
 from crane_twin.cycle import DRIVE_NAMES, RUN_DURATION_S, operating_cycle
-from crane_twin.errors import SimulationDiverged
+from crane_twin.errors import ConfigError, SimulationDiverged
 from crane_twin.model import _kernel as K
 from crane_twin.model.arrays import DRIVEN_JOINTS, LOCATIONS, build_arrays
 from crane_twin.model.decimation import Decimator
 
 __all__ = [
     "COORDINATE_NAMES", "LOCATIONS", "DT_NS", "StepBlock", "Simulator", "SimulationResult", "simulate",
-    "static_equilibrium", "specific_force",
+    "static_equilibrium", "specific_force", "check_step",
 ]
 
 #: The 19 generalised coordinates in the paper's order (eq. 1).
@@ -33,6 +36,33 @@ COORDINATE_NAMES = (
 DT_NS = 100_000
 DT = DT_NS * 1e-9
 _STATE = 90  # q 19, qd 19, z 7, cached qdd 19, loop guess 19, normal loads 7
+
+
+def check_step(step_ns, *periods_ns):
+    """Check an RK4 step [ns] and return it as an int.
+
+    The step must be a positive even number of nanoseconds (the setpoints are
+    sampled at half steps, on the integer ns grid) that divides every output
+    period in ``periods_ns`` (so the decimated streams keep their rates and
+    sample instants).
+
+    Raises
+    ------
+    ConfigError
+        Naming the step and the allowed values.
+    """
+    periods = [int(p) for p in periods_ns]
+    ok = isinstance(step_ns, (int, np.integer)) and not isinstance(step_ns, bool) and step_ns > 0
+    ok = ok and step_ns % 2 == 0 and all(p % step_ns == 0 for p in periods)
+    if not ok:
+        examples = [s for s in (200_000, 100_000, 50_000, 25_000, 20_000, 12_500, 10_000)
+                    if all(p % s == 0 for p in periods) and s % 2 == 0]
+        raise ConfigError(
+            f"step_ns must be a positive even integer number of ns"
+            + (f" dividing the output period(s) {', '.join(f'{p} ns' for p in periods)}" if periods else "")
+            + f", got {step_ns!r}; allowed e.g. "
+            f"{', '.join(map(str, examples))} (default {DT_NS} = 1e-4 s)")
+    return int(step_ns)
 
 
 @dataclass
@@ -165,6 +195,9 @@ class Simulator:
     friction, damping : bool
         Switch LuGre friction / all dampers (supports, seat, drives) off,
         e.g. for energy checks. The cases' own D0 still removes seat damping.
+    step_ns : int
+        RK4 step [ns], :data:`DT_NS` (1e-4 s) by default; see :func:`check_step`.
+        :meth:`advance` then takes setpoints at ``time_ns + k*step_ns/2``.
     """
 
     DT_NS = DT_NS
@@ -172,7 +205,8 @@ class Simulator:
     drive_names = DRIVE_NAMES
     locations = LOCATIONS
 
-    def __init__(self, params, case, *, friction=True, damping=True):
+    def __init__(self, params, case, *, friction=True, damping=True, step_ns=DT_NS):
+        self.step_ns = check_step(step_ns)
         self.case = parse_case(case)
         self.params = params
         self.arrays = build_arrays(params, self.case).variant(friction=friction, damping=damping)
@@ -299,12 +333,12 @@ class Simulator:
 
     # ------------------------------------------------------------ stepping
     def advance(self, drive_pos, drive_vel) -> StepBlock:
-        """Integrate n RK4 steps of DT_NS.
+        """Integrate n RK4 steps of ``step_ns``.
 
         Parameters
         ----------
         drive_pos, drive_vel : arrays (2n+1, 5)
-            Drive setpoints [rad | m] and rates at ``time_ns + k*DT_NS/2``, k = 0..2n.
+            Drive setpoints [rad | m] and rates at ``time_ns + k*step_ns/2``, k = 0..2n.
 
         Raises
         ------
@@ -313,7 +347,7 @@ class Simulator:
         """
         start_ns = self.time_ns
         out = self._advance_arrays(drive_pos, drive_vel)
-        times = start_ns + DT_NS * np.arange(1, out["o_q"].shape[0] + 1, dtype=np.int64)
+        times = start_ns + self.step_ns * np.arange(1, out["o_q"].shape[0] + 1, dtype=np.int64)
         return StepBlock(
             time_ns=times, q=out["o_q"], qd=out["o_qd"], drive_effort=out["o_drv"], friction=out["o_f"],
             friction_coefficient=out["o_mu"], reaction_force=out["o_rf"], reaction_moment=out["o_rm"],
@@ -361,9 +395,9 @@ class Simulator:
                 o_angvel=np.empty((n, 4, 3)), o_quat=np.empty((n, 4, 4)),
             )
         a = self.arrays
-        status = K.advance_block(self._state, dpos, dvel, DT, *a.kernel_args(), a.pts, a.misc, self._work,
-                                 *out.values(), self.stats)
-        end_ns = self.time_ns + DT_NS * n
+        status = K.advance_block(self._state, dpos, dvel, self.step_ns * 1e-9, *a.kernel_args(), a.pts, a.misc,
+                                 self._work, *out.values(), self.stats)
+        end_ns = self.time_ns + self.step_ns * n
         if status != 0:
             self._cache_input = None
             why = "non-finite or runaway state" if status == 1 else "mass matrix not positive definite"
@@ -459,7 +493,7 @@ class SimulationResult:
 
 
 def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint_decimation=100, progress=None,
-             block_steps=2000) -> SimulationResult:
+             block_steps=2000, step_ns=DT_NS) -> SimulationResult:
     """Run one case in-process with the simulator node's pieces.
 
     The cycle's knots (:func:`crane_twin.cycle.operating_cycle`) feed a
@@ -473,22 +507,39 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
     duration_s : float
         Simulated time [s] (the paper's indices use the first 13 s).
     accel_decimation, joint_decimation : int
-        Divisors of the 10 kHz step rate for the acceleration and joint streams.
+        Divisors of the 10 kHz default step rate for the acceleration and
+        joint streams: the output periods are ``DT_NS * decimation`` whatever
+        the step.
     progress : callable(t_s, duration_s), optional
         Called after every block.
     block_steps : int
         Steps per ``advance`` call (results do not depend on it).
+    step_ns : int
+        RK4 step [ns], default :data:`DT_NS` (1e-4 s). With another step the
+        output rates and instants stay the same: the decimation factors become
+        ``DT_NS * decimation / step_ns`` and each anti-alias filter is designed
+        for that factor, i.e. for the new input rate (the same cut-off in Hz).
+        It must be even and divide both output periods (:func:`check_step`).
+
+    Raises
+    ------
+    ConfigError
+        A step that does not fit the output periods.
     """
+    accel_period_ns, joint_period_ns = DT_NS * int(accel_decimation), DT_NS * int(joint_decimation)
+    step_ns = check_step(step_ns, accel_period_ns, joint_period_ns)
+    step_s = step_ns * 1e-9
+    accel_factor, joint_factor = accel_period_ns // step_ns, joint_period_ns // step_ns
     wall0 = time.perf_counter()
-    sim = Simulator(params, case)
+    sim = Simulator(params, case, step_ns=step_ns)
     setup_s = time.perf_counter() - wall0
     interp = sim.trajectory.interpolator()
-    n_total = int(round(duration_s * 1e9 / DT_NS))
-    dec_acc = Decimator(accel_decimation, 24)
-    dec_joint = Decimator(joint_decimation, 19 + 19 + 5 + 7 + 7 + 21 + 21)
+    n_total = int(round(duration_s * 1e9 / step_ns))
+    dec_acc = Decimator(accel_factor, 24)
+    dec_joint = Decimator(joint_factor, 19 + 19 + 5 + 7 + 7 + 21 + 21)
     acc_parts, quat_parts, joint_parts = [], [], []
     done = 0
-    half = DT_NS // 2
+    half = step_ns // 2
     wall1 = time.perf_counter()
     cpu1 = time.process_time()
     while done < n_total:
@@ -501,38 +552,39 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
         acc_parts.append(dec_acc.process(acc))
         # orientation is sampled (not filtered) at the same instants as the decimated streams
         steps = (done + np.arange(1, n + 1))
-        pick = steps % accel_decimation == 0
+        pick = steps % accel_factor == 0
         quat_parts.append(np.concatenate([block.orientation[loc][pick] for loc in LOCATIONS], axis=1))
         joint = np.concatenate([block.q, block.qd, block.drive_effort, block.friction, block.friction_coefficient,
                                 block.reaction_force.reshape(n, 21), block.reaction_moment.reshape(n, 21)], axis=1)
         joint_parts.append(dec_joint.process(joint))
         done += n
         if progress is not None:
-            progress(done * DT, n_total * DT)
+            progress(done * step_s, n_total * step_s)
     wall = time.perf_counter() - wall1
     cpu = time.process_time() - cpu1
     acc = np.concatenate(acc_parts)
     quat = np.concatenate(quat_parts)
     joint = np.concatenate(joint_parts)
-    acc_t = DT_NS * accel_decimation * np.arange(1, acc.shape[0] + 1, dtype=np.int64)
-    joint_t = DT_NS * joint_decimation * np.arange(1, joint.shape[0] + 1, dtype=np.int64)
+    acc_t = accel_period_ns * np.arange(1, acc.shape[0] + 1, dtype=np.int64)
+    joint_t = joint_period_ns * np.arange(1, joint.shape[0] + 1, dtype=np.int64)
     cols = np.cumsum([0, 19, 19, 5, 7, 7, 21, 21])
     part = [joint[:, cols[i]:cols[i + 1]] for i in range(7)]
     stats = {
         "setup_s": setup_s,
         "wall_s": wall,
-        "real_time_factor": (n_total * DT) / wall if wall > 0 else None,
+        "real_time_factor": (n_total * step_s) / wall if wall > 0 else None,
         "cpu_s": cpu,
-        "real_time_factor_cpu": (n_total * DT) / cpu if cpu > 0 else None,
+        "real_time_factor_cpu": (n_total * step_s) / cpu if cpu > 0 else None,
         "equilibrium_residual": sim.equilibrium_residual,
         "friction_loop_max_iterations": int(sim.stats[0]),
         "friction_loop_max_relative_change": float(sim.stats[1]),
         "friction_loop_mean_iterations": float(sim.stats[3] / max(sim.stats[2], 1)),
         "derivative_evaluations": int(sim.stats[2]),
+        "step_s": step_s,
     }
     return SimulationResult(
-        case=sim.case.name, duration_s=n_total * DT, accel_rate_hz=1e9 / (DT_NS * accel_decimation),
-        joint_rate_hz=1e9 / (DT_NS * joint_decimation), accel_time_ns=acc_t,
+        case=sim.case.name, duration_s=n_total * step_s, accel_rate_hz=1e9 / accel_period_ns,
+        joint_rate_hz=1e9 / joint_period_ns, accel_time_ns=acc_t,
         acceleration={loc: acc[:, 3 * k:3 * k + 3] for k, loc in enumerate(LOCATIONS)},
         angular_velocity={loc: acc[:, 12 + 3 * k:15 + 3 * k] for k, loc in enumerate(LOCATIONS)},
         orientation={loc: quat[:, 4 * k:4 * k + 4] for k, loc in enumerate(LOCATIONS)},
