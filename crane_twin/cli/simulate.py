@@ -20,6 +20,9 @@ def add_arguments(parser):
     parser.add_argument("--accel-decimation", type=int, default=10, help="10 kHz / N for the acceleration streams (default 10 -> 1 kHz)")
     parser.add_argument("--joint-decimation", type=int, default=100, help="10 kHz / N for the joint streams (default 100 -> 100 Hz)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
+    parser.add_argument("--check-convergence", action="store_true",
+                        help="repeat the run at half the RK4 step and report the largest relative change of "
+                             "SV_RMS and every PV_RMS/PV_VDV in summary.json (converged: false above 2 %%)")
 
 
 class _Progress:
@@ -68,7 +71,30 @@ def run(args) -> int:
     summary = result.summary()
     summary["parameters"] = params.to_dict()
     summary["parameter_file"] = params.source
+    if args.check_convergence:
+        summary.update(_convergence(params, case, args.duration, result, args.quiet))
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if not args.quiet:
         print(f"wrote {npz} and {args.out / 'summary.json'} (real-time factor {summary['real_time_factor']:.1f})", file=sys.stderr)
     return 0
+
+
+def _convergence(params, case, duration_s, result, quiet):
+    """summary.json's "convergence" and "converged"; a warning line on stderr when not converged."""
+    from crane_twin.cycle import CYCLE_END_S
+    from crane_twin.design.convergence import check_convergence
+    from crane_twin.study.inprocess import node_report
+
+    if not quiet:
+        print("crane-twin simulate: convergence check, the run again at half the step", file=sys.stderr)
+    baseline = None
+    if result.accel_rate_hz == 1000.0:  # the comfort node's rate: this run's streams are the baseline
+        baseline = node_report(result.acceleration, result.accel_time_ns, min(CYCLE_END_S, duration_s))
+    check = check_convergence(params, case, duration_s, baseline=baseline)
+    if not check.converged:
+        print(f"crane-twin simulate: warning: {check.warning()}", file=sys.stderr)
+    elif not quiet:
+        print(f"crane-twin simulate: converged: largest change {100 * check.max_change:.3g} % ({check.index})",
+              file=sys.stderr)
+    return {"convergence": check.as_dict(), "converged": check.converged}
+

@@ -39,6 +39,12 @@ def add_arguments(parser):
                         help="also write each case's full report with plots into DIR/<case>/report/")
     parser.add_argument("--run-arg", action="append", default=[], metavar="ARG",
                         help="extra argument passed to every crane-twin run (repeatable), e.g. --run-arg=--config=my.yaml")
+    parser.add_argument("--in-process", action="store_true",
+                        help="run the cases in-process (simulate and the comfort node's evaluation, no ROS, no "
+                             "MCAP): the same report.json indices as crane-twin run; --run-arg takes only --config")
+    parser.add_argument("--check-convergence", action="store_true",
+                        help="repeat every case at half the RK4 step (in-process) and report converged / the "
+                             "largest relative change of SV_RMS, PV_RMS, PV_VDV (converged: false above 2 %%)")
 
 
 def select_cases(patterns):
@@ -66,6 +72,7 @@ def select_cases(patterns):
 def run(args):
     from crane_twin.study.executor import make_executor
     from crane_twin.study.progress import Progress
+    from crane_twin.study.inprocess import config_argument, run_case_in_process
     from crane_twin.study.runner import CaseOutcome, CaseTask, run_case
     from crane_twin.study.summary import write_study
 
@@ -74,17 +81,20 @@ def run(args):
         raise ConfigError(f"--duration must be > 0 s, got {args.duration}")
     if args.dask and args.jobs is not None:
         raise ConfigError("give either --jobs (local processes) or --dask ADDRESS, not both")
+    if args.in_process:
+        _check_in_process(args, config_argument(args.run_arg, strict=True))
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     tasks = [CaseTask(case, str(out), args.duration, args.domain_base, args.timeout, tuple(args.run_arg),
-                      args.case_reports)
+                      args.case_reports, args.check_convergence)
              for case in cases]
+    worker = run_case_in_process if args.in_process else run_case
     outcomes = {}
     start = time.monotonic()
     with make_executor(args.jobs, args.dask) as executor:
         progress = Progress(len(tasks))
         progress.begin(f"study: {len(tasks)} case(s) on {executor!r}, output in {out}")
-        for task, outcome, error in executor.run(run_case, tasks):
+        for task, outcome, error in executor.run(worker, tasks):
             if error is not None:
                 # run_case reports failing runs itself; this is a crash of the
                 # worker (or of run_case), still only this case's failure.
@@ -94,13 +104,31 @@ def run(args):
             progress.update(task.case, outcome.ok)
         executor_name = repr(executor)
     settings = {"executor": executor_name, "duration_s": args.duration, "cases": cases,
-                "wall_time_s": time.monotonic() - start}
+                "wall_time_s": time.monotonic() - start, "in_process": bool(args.in_process),
+                "check_convergence": bool(args.check_convergence)}
     study = write_study(out, outcomes, cases, settings, plots=not args.no_plots)
     for case in study["failed"]:
         print(f"crane-twin study: case {case} failed: {outcomes[case].message}", file=sys.stderr)
+    for case in study["unconverged"]:
+        print(f"crane-twin study: warning: case {case} {study['cases'][case]['convergence_warning']}",
+              file=sys.stderr)
     for claim in study["claims"]:
         print(f"{claim['status']:>13}: {claim['claim']}: {claim['detail']}")
     print(f"study report: {out / 'study.md'}")
     if len(study["failed"]) == len(cases):
         return FAILURE
     return PARTIAL if study["failed"] else SUCCESS
+
+
+def _check_in_process(args, config):
+    """Options that mean nothing without ROS, and the --config file, before anything runs."""
+    if args.case_reports:
+        raise ConfigError("--case-reports analyses each case's MCAP, which --in-process does not record; "
+                          "leave out one of them")
+    if config is not None:
+        from crane_twin.model.parameters import load_parameters
+
+        if not config.is_file():
+            raise ConfigError(f"--run-arg --config {config}: no such file")
+        load_parameters(config)
+

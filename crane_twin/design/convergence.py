@@ -14,10 +14,15 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-__all__ = ["ConvergenceCheck", "check_convergence", "compared_indices", "DEFAULT_TOLERANCE"]
+__all__ = ["ConvergenceCheck", "check_convergence", "compared_indices", "DEFAULT_TOLERANCE", "ABSOLUTE_FLOOR"]
 
 #: Largest relative change of an index at half the step still called converged.
 DEFAULT_TOLERANCE = 0.02
+#: Index size [m/s² | m/s^1.75] below which changes count relative to it, not
+#: to the index: a crane at rest has indices of ~1e-14 (rounding), whose
+#: relative changes mean nothing; 1e-3 is far below what a person perceives
+#: (ISO 2631-1 Annex C: about 0.015 m/s² weighted).
+ABSOLUTE_FLOOR = 1e-3
 
 
 @dataclass(frozen=True)
@@ -29,7 +34,8 @@ class ConvergenceCheck:
     converged : bool
         ``max_change <= tolerance``.
     max_change : float
-        Largest relative change |x(h/2) - x(h)| / |x(h)| over the indices [-].
+        Largest relative change |x(h/2) - x(h)| / max(|x(h)|, 1e-3) over the
+        indices [-] (:data:`ABSOLUTE_FLOOR`).
     index : str
         The index that moved most, e.g. ``"pv_rms.seat_mount"`` or ``"sv_rms"``.
     changes : dict
@@ -53,7 +59,7 @@ class ConvergenceCheck:
     half_step_values: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        """JSON-able dict (a non-finite change, from an index that was 0 at the step, becomes None)."""
+        """JSON-able dict (a non-finite change, from a non-finite index, becomes None)."""
         out = asdict(self)
         out["max_change"] = _finite(self.max_change)
         out["changes"] = {k: _finite(v) for k, v in self.changes.items()}
@@ -93,9 +99,7 @@ def compared_indices(report) -> dict:
 
 
 def _relative_change(base, half):
-    if base == half:
-        return 0.0
-    return abs(half - base) / abs(base) if base != 0 else math.inf
+    return abs(half - base) / max(abs(base), ABSOLUTE_FLOOR)
 
 
 def check_convergence(params, case, duration_s=None, *, baseline=None, tolerance=DEFAULT_TOLERANCE,

@@ -14,8 +14,6 @@ min(13 s, duration)), so even the summation order is the node's.
 """
 from __future__ import annotations
 
-import json
-import os
 import time
 from pathlib import Path
 
@@ -23,7 +21,8 @@ import numpy as np
 
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 
-__all__ = ["NODE_BLOCK_S", "node_report", "simulated_report", "run_case_in_process"]
+__all__ = ["NODE_BLOCK_S", "node_report", "simulated_report", "run_case_in_process", "add_convergence",
+           "config_argument"]
 
 #: The comfort node's evaluation block (config/nodes.yaml comfort.block_s) [s].
 NODE_BLOCK_S = 0.01
@@ -102,12 +101,6 @@ def simulated_report(params, case, duration_s=RUN_DURATION_S, *, step_ns=None, r
     return report
 
 
-def _write_json(path, data):
-    tmp = Path(f"{path}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)  # atomic: a reader never sees half a file
-
-
 def run_case_in_process(task):
     """Worker of ``crane-twin study --in-process``: one case, no ROS; never raises for a failing case.
 
@@ -123,7 +116,7 @@ def run_case_in_process(task):
     """
     from crane_twin.errors import CraneTwinError
     from crane_twin.model.parameters import load_parameters
-    from crane_twin.study.runner import CaseOutcome
+    from crane_twin.study.runner import CaseOutcome, _write_json
 
     directory = Path(task.out_dir) / task.case
     directory.mkdir(parents=True, exist_ok=True)
@@ -132,12 +125,8 @@ def run_case_in_process(task):
     try:
         params = load_parameters(config_argument(task.extra_args))
         report = simulated_report(params, task.case, RUN_DURATION_S if task.duration_s is None else task.duration_s)
-        if getattr(task, "check_convergence", False):
-            from crane_twin.design.convergence import check_convergence
-
-            report["convergence"] = check_convergence(params, task.case, report["run"]["duration_s"],
-                                                      baseline=report).as_dict()
-            report["converged"] = report["convergence"]["converged"]
+        if task.check_convergence:
+            add_convergence(report, task, params)
         _write_json(directory / "report.json", report)
     except CraneTwinError as error:
         outcome.message = f"{type(error).__name__}: {error}"
@@ -149,12 +138,59 @@ def run_case_in_process(task):
     return outcome
 
 
-def config_argument(extra_args):
-    """The ``--config`` file among ``crane-twin run`` arguments (``--config F`` or ``--config=F``), else None."""
+def add_convergence(report, task, params=None):
+    """Add ``convergence`` (:meth:`ConvergenceCheck.as_dict`) and ``converged`` to a case's report.
+
+    The half-step repeat runs in this process (the ROS run equals the
+    in-process run bit for bit, so the report is its baseline).
+
+    Parameters
+    ----------
+    report : dict
+        The case's report at the normal step, changed in place.
+    task : CaseTask
+        Its case, duration and ``--config`` (in ``extra_args``).
+    params : CraneParameters, optional
+        Already loaded parameters (default: loaded from the task's ``--config``).
+    """
+    from crane_twin.design.convergence import check_convergence
+    from crane_twin.model.parameters import load_parameters
+
+    if params is None:
+        params = load_parameters(config_argument(task.extra_args))
+    duration = RUN_DURATION_S if task.duration_s is None else task.duration_s
+    check = check_convergence(params, task.case, duration, baseline=report)
+    report["convergence"] = check.as_dict()
+    report["converged"] = check.converged
+    return check
+
+
+def config_argument(extra_args, strict=False):
+    """The ``--config`` file among ``crane-twin run`` arguments (``--config F`` or ``--config=F``), else None.
+
+    Parameters
+    ----------
+    strict : bool
+        Refuse any other argument (the in-process path takes no other
+        ``crane-twin run`` option).
+
+    Raises
+    ------
+    ConfigError
+        With ``strict``, an argument other than ``--config``.
+    """
+    from crane_twin.errors import ConfigError
+
     args = list(extra_args)
-    for i, arg in enumerate(args):
+    found, i = None, 0
+    while i < len(args):
+        arg = args[i]
         if arg == "--config" and i + 1 < len(args):
-            return Path(args[i + 1])
+            found, i = Path(args[i + 1]), i + 2
+            continue
         if arg.startswith("--config="):
-            return Path(arg.split("=", 1)[1])
-    return None
+            found = Path(arg.split("=", 1)[1])
+        elif strict:
+            raise ConfigError(f"--run-arg {arg!r} is not taken with --in-process; allowed: --config=FILE")
+        i += 1
+    return found

@@ -43,6 +43,10 @@ class CaseTask:
     case_report : bool
         Also analyse the case's MCAP offline into ``DIR/<case>/report/``
         (report.md, report.html, PNG plots).
+    check_convergence : bool
+        Repeat the case in-process at half the RK4 step and add
+        ``convergence``/``converged`` to its report
+        (:func:`crane_twin.study.inprocess.add_convergence`).
     """
 
     case: str
@@ -52,6 +56,7 @@ class CaseTask:
     timeout_s: float | None = None
     extra_args: tuple = ()
     case_report: bool = False
+    check_convergence: bool = False
 
 
 @dataclass
@@ -121,10 +126,26 @@ def run_case(task):
     except (OSError, ValueError) as error:
         outcome.message = f"no readable {report_path} after the run ({error})"
         return outcome
+    if task.check_convergence:
+        from crane_twin.errors import CraneTwinError
+        from crane_twin.study.inprocess import add_convergence
+
+        try:
+            add_convergence(outcome.report, task)
+        except CraneTwinError as error:
+            outcome.message = f"convergence check failed: {error}"
+            return outcome
+        _write_json(report_path, outcome.report)
     outcome.ok = True
     if task.case_report:
         _case_report(directory, outcome)
     return outcome
+
+
+def _write_json(path, data):
+    tmp = Path(f"{path}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)  # atomic: a reader never sees half a file
 
 
 def _case_report(directory, outcome):

@@ -35,10 +35,24 @@ DIFFERENCE_REASONS = (
 )
 
 
+def _convergence_fields(report):
+    """converged / max change / index of a case report's ``convergence`` block (None when not checked)."""
+    check = report.get("convergence")
+    if not check:
+        return {"converged": None, "max_change": None, "convergence_index": None, "convergence_warning": ""}
+    warning = "" if check["converged"] else (
+        f"not converged: {check['index']} changes by "
+        f"{'inf' if check['max_change'] is None else format(100 * check['max_change'], '.3g')} % when the RK4 "
+        f"step is halved ({check['step_s']:g} s -> {check['half_step_s']:g} s)")
+    return {"converged": check["converged"], "max_change": check["max_change"],
+            "convergence_index": check["index"], "convergence_warning": warning}
+
+
 def _case_row(outcome):
     report = outcome.report or {}
     locs = report.get("locations", {})
     return {
+        **_convergence_fields(report),
         "ok": outcome.ok,
         "directory": outcome.directory,
         "elapsed_s": round(outcome.elapsed_s, 3),
@@ -80,6 +94,8 @@ def study_dict(outcomes, order, settings):
         "settings": settings,
         "cases": {c: _case_row(outcomes[c]) for c in order},
         "failed": [c for c in order if not outcomes[c].ok],
+        "unconverged": [c for c in order if outcomes[c].ok
+                        and _convergence_fields(outcomes[c].report)["converged"] is False],
         "claims": [{"claim": k.claim, "status": k.status, "detail": k.detail} for k in check_claims(reports)],
         "paper_comparison": comparison,
     }
@@ -96,12 +112,24 @@ def across_cases_table(study):
     """Fig. 11 as a table: one row per case."""
     header = ["case", "status", "SV_RMS [m/s²]", "SV_VDV [m/s^1.75]", "T15", "comfort class"] + [
         f"PV_RMS {TABLE_LOCATION_TITLES[loc]}" for loc in TABLE_LOCATIONS]
+    checked = any(row.get("converged") is not None for row in study["cases"].values())
+    if checked:
+        header.append("converged (largest change at half step)")
     rows = []
     for case, row in study["cases"].items():
         status = "ok" if row["ok"] else "FAILED"
         rows.append([case, status, format_number(row["sv_rms"]), format_number(row["sv_vdv"]), format_duration(row["t15"]),
                      str(row["comfort_class"] or "–")] + [format_number(row["pv_rms"].get(loc)) for loc in TABLE_LOCATIONS])
+        if checked:
+            rows[-1].append(_convergence_cell(row))
     return header, rows
+
+
+def _convergence_cell(row):
+    if row.get("converged") is None:
+        return "–"
+    change = "inf" if row["max_change"] is None else f"{100 * row['max_change']:.2g} %"
+    return f"{'yes' if row['converged'] else 'NO'} ({change}, {row['convergence_index']})"
 
 
 def comparison_table(cells):
@@ -208,7 +236,13 @@ def render_study_markdown(study, figure=None):
            f"- **executor**: {s.get('executor')}",
            f"- **simulated per case**: "
            f"{str(s['duration_s']) + ' s' if s.get('duration_s') else 'the default of crane-twin run'}",
-           f"- **wall time**: {format_number(s.get('wall_time_s'))} s", ""]
+           f"- **wall time**: {format_number(s.get('wall_time_s'))} s",
+           f"- **path**: {'in-process (no ROS)' if s.get('in_process') else 'crane-twin run (ROS 2 nodes, MCAP)'}"]
+    if s.get("check_convergence"):
+        bad = study.get("unconverged", [])
+        out.append(f"- **convergence** (each case again at half the RK4 step; > 2 % change = not converged): "
+                   + (f"{len(bad)} case(s) NOT converged: {', '.join(bad)}" if bad else "every case converged"))
+    out.append("")
     out += ["## SV_RMS, SV_VDV and T15 across cases (paper Fig. 11)", ""]
     out.append(_md_table(*across_cases_table(study)))
     if figure:
