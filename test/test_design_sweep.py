@@ -17,6 +17,7 @@ from crane_twin.design.variants import parse_vary, resolve_variant
 from crane_twin.model.parameters import load_parameters
 
 CASE = "D1-F2-d20-E"
+LOCATIONS = ("seat_mount", "seat", "backrest", "feet")
 DURATION = "2"
 
 
@@ -37,7 +38,7 @@ def test_sweep_row_equals_simulate_of_the_equivalent_file(tmp_path):
     out = tmp_path / "sweep"
     assert main(["sweep", "--vary", "seat.support_stiffness[2]=5e3", "--vary", "cycle.slew_mid_velocity=x1.2",
                  "--cases", CASE, "--out", str(out), "--duration", DURATION, "--jobs", "1", "--quiet",
-                 "--no-plots"]) == 0
+                 "--no-plots", "--check-convergence"]) == 0
     (row,) = _rows(out).values()
     assert row["status"] == "ok" and row["case"] == CASE
     # The same variant as a parameter file, through `crane-twin simulate`.
@@ -45,16 +46,19 @@ def test_sweep_row_equals_simulate_of_the_equivalent_file(tmp_path):
     config = tmp_path / "variant.yaml"
     config.write_text(yaml.safe_dump(params.to_dict()))
     assert main(["simulate", CASE, "--config", str(config), "--out", str(tmp_path / "sim"), "--duration", DURATION,
-                 "--quiet"]) == 0
-    data = np.load(tmp_path / "sim" / "timeseries.npz")
+                 "--quiet", "--check-convergence"]) == 0
     summary = json.loads((tmp_path / "sim" / "summary.json").read_text())
-    report = evaluate({loc: data[f"acceleration_{loc}"] for loc in ("seat_mount", "seat", "backrest", "feet")},
-                      summary["accel_rate_hz"])
+    values = summary["convergence"]["values"]  # simulate's indices at the normal step
+    assert set(values) == {"sv_rms"} | {f"{i}.{loc}" for i in ("pv_rms", "pv_vdv") for loc in LOCATIONS}
+    for name, value in values.items():
+        assert row[name] == pytest.approx(value, rel=1e-12, abs=0), name
+    assert row["converged"] is summary["converged"] is True
+    assert row["convergence_max_change"] == pytest.approx(summary["convergence"]["max_change"], rel=1e-12)
+    # The rest, against the time histories simulate wrote.
+    data = np.load(tmp_path / "sim" / "timeseries.npz")
+    report = evaluate({loc: data[f"acceleration_{loc}"] for loc in LOCATIONS}, summary["accel_rate_hz"])
     for name in ("sv_rms", "sv_vdv", "t15"):
         assert row[name] == pytest.approx(report[name], rel=1e-12, abs=0)
-    for loc, entry in report["locations"].items():
-        assert row[f"pv_rms.{loc}"] == pytest.approx(entry["pv_rms"], rel=1e-12, abs=0)
-        assert row[f"pv_vdv.{loc}"] == pytest.approx(entry["pv_vdv"], rel=1e-12, abs=0)
     assert row["comfort_class"] == report["comfort_class"]
     effort = data["drive_effort"]
     assert row["drive_max_psi_c2"] == pytest.approx(np.abs(effort[:, 1]).max(), rel=1e-12)

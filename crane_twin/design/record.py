@@ -142,9 +142,11 @@ def varied_values(task: VariantTask, raw=None) -> dict:
 def comfort_report(result, end_s: float = CYCLE_END_S) -> dict:
     """The comfort report (``report.json`` schema) of a :class:`SimulationResult`.
 
-    As the comfort node of ``crane-twin run``: ISO 2631-1, the four locations,
-    the dynamic accelerations (the Imu messages' content) at the simulator's
-    acceleration rate, samples stamped up to ``min(end_s, duration)``.
+    The report ``crane-twin run`` and ``crane-twin simulate --check-convergence``
+    make of the same run: the comfort node's evaluation
+    (:func:`crane_twin.study.inprocess.node_report`: ISO 2631-1, the four
+    locations, the 1 kHz dynamic accelerations in the node's blocks, samples
+    stamped up to ``min(end_s, duration)``).
 
     Parameters
     ----------
@@ -152,12 +154,11 @@ def comfort_report(result, end_s: float = CYCLE_END_S) -> dict:
     end_s : float
         Report instant [s] (the paper's t = 13 s).
     """
-    from crane_twin.comfort import evaluate
+    from crane_twin.study.inprocess import node_report
 
-    end_ns = int(round(min(end_s, result.duration_s) * 1e9))
-    keep = result.accel_time_ns <= end_ns
-    signals = {loc: result.acceleration[loc][keep] for loc in COMFORT_LOCATIONS}
-    return evaluate(signals, result.accel_rate_hz, "iso2631-1")
+    signals = {loc: result.acceleration[loc] for loc in COMFORT_LOCATIONS}
+    return node_report(signals, result.accel_time_ns, min(end_s, result.duration_s),
+                       sample_rate_hz=result.accel_rate_hz)
 
 
 def _seat_deflections(params, case, q):
@@ -206,8 +207,6 @@ def engineering_figures(result, params, case, rest_q=None) -> dict:
 def _simulate(params, case, task):
     from crane_twin.model.simulator import simulate
 
-    if task.step_ns == DEFAULT_STEP_NS:
-        return simulate(params, case, duration_s=task.duration_s)
     return simulate(params, case, duration_s=task.duration_s, step_ns=task.step_ns)
 
 
@@ -219,7 +218,7 @@ def _number(x):
 def _convergence(params, case, task, report):
     from crane_twin.design.convergence import check_convergence
 
-    check = check_convergence(params, case, task.duration_s, baseline=report)
+    check = check_convergence(params, case, task.duration_s, baseline=report, step_ns=task.step_ns)
     return {"converged": bool(check.converged), "convergence_max_change": float(check.max_change),
             "convergence_index": check.index, "convergence_half_step_s": float(check.half_step_s)}
 
