@@ -53,7 +53,7 @@ def test_sweep_row_equals_simulate_of_the_equivalent_file(tmp_path):
     for name, value in values.items():
         assert row[name] == pytest.approx(value, rel=1e-12, abs=0), name
     assert row["converged"] is summary["converged"] is True
-    assert row["convergence_max_change"] == pytest.approx(summary["convergence"]["max_change"], rel=1e-12)
+    assert row["convergence_max_change"] == pytest.approx(summary["convergence"]["max_change"], rel=1e-9, abs=1e-12)
     # The rest, against the time histories simulate wrote.
     data = np.load(tmp_path / "sim" / "timeseries.npz")
     report = evaluate({loc: data[f"acceleration_{loc}"] for loc in LOCATIONS}, summary["accel_rate_hz"])

@@ -52,10 +52,9 @@ def run(args) -> int:
     from crane_twin.design.designs import check_option
     from crane_twin.design.report import check_objectives, write_sweep_report
     from crane_twin.design.store import ResultStore
-    from crane_twin.design.sweep import parse_cases, plan_sweep, run_sweep
+    from crane_twin.design.sweep import parse_cases, plan_sweep, run_sweep, sweep_executor
     from crane_twin.design.variants import parse_vary
     from crane_twin.model.parameters import load_parameters
-    from crane_twin.study.executor import make_executor
 
     # Every input is checked before anything in --out is created or changed.
     axes = [parse_vary(text) for text in args.vary]
@@ -97,7 +96,7 @@ def run(args) -> int:
 
     executor = None
     if args.dask or jobs > 1:
-        executor = make_executor(min(jobs, max(todo, 1)), args.dask)
+        executor = sweep_executor(min(jobs, max(todo, 1)), args.dask)
     try:
         counts = run_sweep(plan, store, executor, on_row)
     except KeyboardInterrupt:

@@ -142,11 +142,13 @@ def varied_values(task: VariantTask, raw=None) -> dict:
 def comfort_report(result, end_s: float = CYCLE_END_S) -> dict:
     """The comfort report (``report.json`` schema) of a :class:`SimulationResult`.
 
-    The report ``crane-twin run`` and ``crane-twin simulate --check-convergence``
-    make of the same run: the comfort node's evaluation
-    (:func:`crane_twin.study.inprocess.node_report`: ISO 2631-1, the four
-    locations, the 1 kHz dynamic accelerations in the node's blocks, samples
-    stamped up to ``min(end_s, duration)``).
+    The evaluation the comfort node of ``crane-twin run`` makes of the same
+    samples (ISO 2631-1, the four locations, the 1 kHz dynamic accelerations
+    stamped up to ``min(end_s, duration)``), as one batch
+    (:func:`crane_twin.comfort.evaluate`): the node's 10 ms blocks
+    (:func:`crane_twin.study.inprocess.node_report`) sum in another order
+    and cost ~0.3 s of CPU per 4 s run here, a quarter of the simulation;
+    the indices agree to round-off (within 2e-15 relative, docs/design.md).
 
     Parameters
     ----------
@@ -154,11 +156,11 @@ def comfort_report(result, end_s: float = CYCLE_END_S) -> dict:
     end_s : float
         Report instant [s] (the paper's t = 13 s).
     """
-    from crane_twin.study.inprocess import node_report
+    from crane_twin.comfort import evaluate
 
-    signals = {loc: result.acceleration[loc] for loc in COMFORT_LOCATIONS}
-    return node_report(signals, result.accel_time_ns, min(end_s, result.duration_s),
-                       sample_rate_hz=result.accel_rate_hz)
+    keep = result.accel_time_ns <= int(round(min(end_s, result.duration_s) * 1e9))
+    signals = {loc: result.acceleration[loc][keep] for loc in COMFORT_LOCATIONS}
+    return evaluate(signals, result.accel_rate_hz, "iso2631-1")
 
 
 def _seat_deflections(params, case, q):

@@ -21,7 +21,12 @@ from crane_twin.design.designs import check_option, design_points
 from crane_twin.design.record import DEFAULT_STEP_NS, VariantTask, evaluate_variant, task_key
 from crane_twin.errors import ConfigError, UnknownCaseError
 
-__all__ = ["SweepPlan", "parse_cases", "plan_sweep", "run_sweep", "RunCounts"]
+__all__ = ["SweepPlan", "parse_cases", "plan_sweep", "run_sweep", "RunCounts", "sweep_executor", "WORKER_MODULES"]
+
+#: Imported once by the forkserver that forks the local workers: a worker
+#: then starts with them loaded (1.9 s of CPU per worker here, imports of
+#: numpy, scipy, numba and the model) and only loads the compiled kernel.
+WORKER_MODULES = ["crane_twin.design.record", "crane_twin.model.simulator", "crane_twin.comfort"]
 
 
 def parse_cases(text: str) -> list:
@@ -124,6 +129,22 @@ def plan_sweep(params, axes, cases, *, design="grid", samples=None, seed=0, dura
                                                     for a in axes],
                      "parameter_file": params.source}
     return plan
+
+
+def sweep_executor(jobs, dask_address=None):
+    """The executor of a sweep: :func:`crane_twin.study.executor.make_executor` with
+    :data:`WORKER_MODULES` preloaded in the local workers' forkserver.
+
+    The preload applies if this process has not started a forkserver yet
+    (otherwise the workers import the modules themselves: the same results).
+    """
+    import multiprocessing
+
+    from crane_twin.study.executor import make_executor
+
+    if not dask_address:
+        multiprocessing.get_context("forkserver").set_forkserver_preload(WORKER_MODULES)
+    return make_executor(jobs, dask_address)
 
 
 @dataclass
