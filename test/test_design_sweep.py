@@ -4,6 +4,7 @@ Runs are 2 s of the empty-grab cycle (E: the first motion starts at 0.5 s),
 long enough for the comfort evaluation's 1 s window and for motion.
 """
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from crane_twin.design.sweep import parse_cases, plan_sweep, run_sweep
 from crane_twin.design.variants import parse_vary, resolve_variant
 from crane_twin.model.parameters import load_parameters
 
+ROOT = Path(__file__).resolve().parents[1]
 CASE = "D1-F2-d20-E"
 LOCATIONS = ("seat_mount", "seat", "backrest", "feet")
 DURATION = "2"
@@ -149,3 +151,18 @@ def test_out_of_another_kind_is_refused(tmp_path, capsys):
     assert main(["sweep", "--vary", "seat.mass=100", "--cases", CASE, "--out", str(out), "--quiet"]) == 2
     assert "holds no results.json" in capsys.readouterr().err
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_convergence_guard_marks_the_unbounded_telescope(tmp_path, capsys):
+    """Table 3 literally (no bound on sigma0*N): bounding the telescope's alone makes the rest state converge."""
+    out = tmp_path / "sweep"
+    literal = str(ROOT / "config" / "paper_literal.yaml")
+    assert main(["sweep", "--config", literal, "--vary", "friction.presliding_stiffness_max[3]=2e9,1e15",
+                 "--cases", "D1-F2-d20-F", "--duration", DURATION, "--check-convergence", "--jobs", "2",
+                 "--out", str(out), "--quiet", "--no-plots"]) == 0
+    rows = {r["friction.presliding_stiffness_max[3]"]: r for r in _rows(out).values()}
+    assert rows[2e9]["converged"] is True and rows[2e9]["convergence_max_change"] < 0.02
+    assert rows[1e15]["converged"] is False and rows[1e15]["convergence_max_change"] > 0.3
+    err = capsys.readouterr().err
+    assert f"not converged, {rows[1e15]['convergence_index']} moved" in err
+    assert "converged" in (out / "sweep.md").read_text()
