@@ -166,3 +166,28 @@ def test_convergence_guard_marks_the_unbounded_telescope(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"not converged, {rows[1e15]['convergence_index']} moved" in err
     assert "converged" in (out / "sweep.md").read_text()
+
+
+def test_dask_gives_the_same_rows(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    args = ["--vary", "seat.support_stiffness[2]=6e3", "--vary", "seat.mass=105,-1", "--cases", CASE,
+            "--duration", DURATION, "--quiet", "--no-plots"]
+    assert main(["sweep", *args, "--out", str(tmp_path / "local"), "--jobs", "1"]) == 0
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        assert main(["sweep", *args, "--out", str(tmp_path / "dask"), "--dask", cluster.scheduler_address]) == 0
+    local, dask = _rows(tmp_path / "local"), _rows(tmp_path / "dask")
+    assert sorted(r["status"] for r in local.values()) == ["invalid", "ok"]
+    _same_results(local, dask)
+
+
+def test_a_diverging_variant_is_a_failed_row_kept_on_resume(tmp_path):
+    from crane_twin.design.record import VariantTask, evaluate_variant
+
+    row = evaluate_variant(VariantTask(load_parameters().raw, {"seat.mass": 1e-6}, CASE, 1.0))
+    assert row["status"] == "failed" and row["reason"].startswith("SimulationDiverged: ")
+    assert row["sv_rms"] is None
+    store = ResultStore(tmp_path)
+    store.add(row)
+    assert ResultStore(tmp_path).missing([row["key"]]) == []  # deterministic: not run again
+    store.add(dict(row, key="crashed", retry=True))  # a worker that died: run again
+    assert ResultStore(tmp_path).missing([row["key"], "crashed"]) == ["crashed"]
