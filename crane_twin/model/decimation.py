@@ -9,26 +9,61 @@ and the decimation phase are carried between calls, so the output does not
 depend on how the input is split into blocks. The filter starts in steady
 state at the first input sample, so a signal that starts constant (the
 equilibrium start) has no start-up transient.
+
+The designs (sections and the unit steady state) come from scipy.signal,
+whose import costs about a second; they are kept in the per-user cache
+(:mod:`crane_twin.model.diskcache`, keyed by the scipy version and the
+design), so a process that finds them there does not import it.
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy import signal
+
+from crane_twin.model import diskcache
 
 __all__ = ["Decimator", "antialias_sos"]
 
 ORDER = 8
 STOPBAND_DB = 80.0
+_DESIGNS = {}  # factor -> (sos, zi) of this process
+
+
+def _scipy_version():
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("scipy")
+    except PackageNotFoundError:  # pragma: no cover - scipy is a dependency
+        return "unknown"
+
+
+def _design(factor: int):
+    """(sos (sections, 6), zi (sections, 2)): the filter of :func:`antialias_sos` and its unit steady state."""
+    if factor in _DESIGNS:
+        return _DESIGNS[factor]
+    key = diskcache.content_key("antialias", _scipy_version(), ORDER, STOPBAND_DB, int(factor))
+    cached = diskcache.load(key)
+    if cached is not None and cached.ndim == 2 and cached.shape[1] == 8:
+        sos, zi = np.ascontiguousarray(cached[:, :6]), np.ascontiguousarray(cached[:, 6:])
+    else:
+        from scipy import signal
+
+        sos = signal.cheby2(ORDER, STOPBAND_DB, 1.0 / factor, btype="low", output="sos")
+        zi = signal.sosfilt_zi(sos)
+        diskcache.store(key, np.concatenate([sos, zi], axis=1))
+    _DESIGNS[factor] = (sos, zi)
+    return sos, zi
 
 
 def antialias_sos(factor: int):
     """Second-order sections of the anti-alias low-pass for a decimation ``factor``.
 
     The stopband (>= 80 dB attenuation) begins at the output Nyquist
-    frequency, 0.5/factor of the input rate.
+    frequency, 0.5/factor of the input rate: a Chebyshev type II design of
+    :func:`scipy.signal.cheby2` (from the cache when it holds it, bit for bit).
     """
-    return signal.cheby2(ORDER, STOPBAND_DB, 1.0 / factor, btype="low", output="sos")
+    return _design(int(factor))[0].copy()
 
 
 @njit(cache=True, error_model="numpy")
@@ -94,7 +129,7 @@ class Decimator:
             raise ValueError(f"decimation factor must be >= 1, got {factor}")
         self.factor = factor
         self.n_channels = int(n_channels)
-        self._sos = antialias_sos(factor) if factor > 1 else None
+        self._sos, self._zi_unit = _design(factor) if factor > 1 else (None, None)
         self._z0 = self._z1 = None  # the sections' delay states, (sections, n_channels) each
         self._cur = np.empty(self.n_channels)
         self._phase = 0  # samples consumed since the last output sample
@@ -109,7 +144,7 @@ class Decimator:
             return np.empty((0, self.n_channels))
         if self._z0 is None:
             # steady state at the first sample: zi0 (sections, 2) scaled per channel
-            zi0 = signal.sosfilt_zi(self._sos)
+            zi0 = self._zi_unit
             self._z0 = zi0[:, 0][:, None] * x[0][None, :]
             self._z1 = zi0[:, 1][:, None] * x[0][None, :]
         # Output at integration steps that are multiples of factor: input row i is step (consumed + i + 1).

@@ -183,6 +183,38 @@ def static_equilibrium(arrays, hold, tol=1e-11, max_iter=60):
     return q, float(np.abs(r).max())
 
 
+def _code_fingerprint():
+    """What the equilibrium's bits depend on besides its inputs: the kernel's and
+    this module's source, and the numpy and numba versions."""
+    from importlib.metadata import version
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    return (version("numpy"), version("numba"), (here / "_kernel.py").read_bytes(), Path(__file__).read_bytes())
+
+
+def cached_static_equilibrium(arrays, hold):
+    """:func:`static_equilibrium`, kept in the per-user cache by a content hash of
+    every model array, the hold positions and the code (bit for bit the same q;
+    a fresh process also skips loading the two kernels the Newton solve uses).
+
+    Returns
+    -------
+    q : (19,) and the max |q̈| reached, as :func:`static_equilibrium`.
+    """
+    from crane_twin.model import diskcache
+
+    key = diskcache.content_key("equilibrium", *_code_fingerprint(), arrays.base_height, np.asarray(hold, float),
+                                *(getattr(arrays, name) for name in ("bodies", "lengths", "bsup", "ssup", "drv",
+                                                                     "fric", "pts", "misc")))
+    cached = diskcache.load(key)
+    if cached is not None and cached.shape == (20,):
+        return cached[:19].copy(), float(cached[19])
+    q, residual = static_equilibrium(arrays, hold)
+    diskcache.store(key, np.append(q, residual))
+    return q, residual
+
+
 class Simulator:
     """19-DOF crane of one load case, started at static equilibrium.
 
@@ -215,7 +247,7 @@ class Simulator:
         self._work = K.make_work()
         self.time_ns = 0
         self.stats = np.zeros(4)  # max loop iterations, max loop relative change, evaluations, total loop iterations
-        q0, residual = static_equilibrium(self.arrays, self._hold)
+        q0, residual = cached_static_equilibrium(self.arrays, self._hold)
         self.equilibrium_residual = residual
         self._state = np.zeros(_STATE)
         self._state[0:19] = q0

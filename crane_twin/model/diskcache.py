@@ -1,0 +1,75 @@
+"""A per-user cache of small computed arrays, so a fresh process skips their computation.
+
+Used for what a ``crane-twin simulate`` process would otherwise compute (or
+import a library for) before it integrates: the anti-alias filter designs
+(scipy.signal costs ~1 s to import) and the static equilibrium (a Newton
+solve that also loads two compiled kernels). Entries are ``.npy`` files
+named by a SHA-256 of everything the value depends on, so a changed input
+is a new entry, never a stale one, and the values come back bit for bit.
+
+The folder is ``$CRANE_TWIN_CACHE_DIR``, else ``$XDG_CACHE_HOME/crane_twin``,
+else ``~/.cache/crane_twin``; ``CRANE_TWIN_CACHE_DIR=off`` disables the
+cache. A folder that cannot be written only costs the time saved.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["cache_dir", "content_key", "load", "store"]
+
+#: Bump when the meaning of cached entries changes without their inputs changing.
+CACHE_VERSION = 1
+
+
+def cache_dir():
+    """The cache folder (not created), or None when disabled."""
+    env = os.environ.get("CRANE_TWIN_CACHE_DIR")
+    if env:
+        return None if env.lower() == "off" else Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "crane_twin"
+
+
+def content_key(kind, *parts):
+    """A file-name-safe key of ``kind`` and the bytes/str/repr of ``parts``."""
+    h = hashlib.sha256(f"{kind}/{CACHE_VERSION}".encode())
+    for part in parts:
+        if isinstance(part, np.ndarray):
+            data = np.ascontiguousarray(part)
+            h.update(f"{data.dtype.str}{data.shape}".encode())
+            h.update(data.tobytes())
+        elif isinstance(part, bytes):
+            h.update(part)
+        else:
+            h.update(repr(part).encode())
+        h.update(b"\0")
+    return f"{kind}-{h.hexdigest()[:32]}"
+
+
+def load(key):
+    """The array stored under ``key``, or None (absent, disabled or unreadable)."""
+    folder = cache_dir()
+    if folder is None:
+        return None
+    try:
+        return np.load(folder / f"{key}.npy", allow_pickle=False)
+    except (OSError, ValueError):
+        return None
+
+
+def store(key, array):
+    """Store ``array`` under ``key`` (atomically; errors are ignored: the cache is only a shortcut)."""
+    folder = cache_dir()
+    if folder is None:
+        return
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f"{key}.{os.getpid()}.tmp.npy"
+        np.save(tmp, np.asarray(array), allow_pickle=False)
+        os.replace(tmp, folder / f"{key}.npy")
+    except OSError:
+        pass
