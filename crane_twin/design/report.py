@@ -105,7 +105,7 @@ def _save(fig, path):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=80)
 
 
 def plot_axis(path, rows, axis, others=(), lines=True):
@@ -121,7 +121,9 @@ def plot_axis(path, rows, axis, others=(), lines=True):
     names = NUMERIC_INDICES
     ncol = 4
     nrow = math.ceil(len(names) / ncol)
-    fig = Figure(figsize=(4 * ncol, 2.6 * nrow), layout="constrained")
+    fig = Figure(figsize=(3.6 * ncol, 2.2 * nrow))
+    # fixed margins: a layout engine costs ~2x the drawing for 20 panels
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.04, top=0.95, wspace=0.3, hspace=0.45)
     x_all, labels = _numeric([r[axis.column] for r in ok])
     others = [c for c in others if c != axis.column]
     group_of = [(r["base_case"],) + (tuple(r.get(c) for c in others) if lines else ()) for r in ok]
@@ -164,7 +166,8 @@ def plot_heatmap(path, rows, axes, index="sv_rms"):
     cases = list(dict.fromkeys(r["base_case"] for r in rows))
     ncol = min(len(cases), 3)
     nrow = math.ceil(len(cases) / 3)
-    fig = Figure(figsize=(4.5 * ncol, 3.6 * nrow), layout="constrained")
+    fig = Figure(figsize=(4.5 * ncol, 3.6 * nrow))
+    fig.subplots_adjust(left=0.15, right=0.95, bottom=0.2, top=0.9, wspace=0.5, hspace=0.5)
     value = {(r["base_case"], r.get(a.column), r.get(b.column)): r.get(index)
              for r in rows if r.get("status") == "ok" and r.get(index) is not None}
     for n, case in enumerate(cases):
@@ -183,7 +186,8 @@ def plot_heatmap(path, rows, axes, index="sv_rms"):
 def plot_pareto(path, table, front, objectives):
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(6, 4.5), layout="constrained")
+    fig = Figure(figsize=(6, 4.5))
+    fig.subplots_adjust(left=0.15, right=0.95, bottom=0.12, top=0.95)
     ax = fig.add_subplot(1, 1, 1)
     xs = [v[0] for _, v in table]
     ys = [v[1] for _, v in table]
