@@ -191,3 +191,17 @@ def test_a_diverging_variant_is_a_failed_row_kept_on_resume(tmp_path):
     assert ResultStore(tmp_path).missing([row["key"]]) == []  # deterministic: not run again
     store.add(dict(row, key="crashed", retry=True))  # a worker that died: run again
     assert ResultStore(tmp_path).missing([row["key"], "crashed"]) == ["crashed"]
+
+
+def test_lhs_from_the_command_line_is_reproducible(tmp_path):
+    # every sample invalid (a negative seat mass): the design's path end to end without a simulation
+    args = ["sweep", "--vary", "seat.mass=-5:-1", "--vary", "case.offset=0,10,20", "--design", "lhs",
+            "--samples", "4", "--seed", "3", "--cases", CASE, "--quiet"]
+    assert main(args + ["--out", str(tmp_path / "a"), "--jobs", "1"]) == 0
+    assert main(args + ["--out", str(tmp_path / "b"), "--jobs", "1"]) == 0
+    a, b = _rows(tmp_path / "a"), _rows(tmp_path / "b")
+    assert len(a) == 4 and all(r["status"] == "invalid" for r in a.values())
+    _same_results(a, b)
+    masses = sorted(r["seat.mass"] for r in a.values())
+    assert [int((m + 5) // 1) for m in masses] == [0, 1, 2, 3]  # one sample per quarter of [-5, -1]
+    assert "lhs, 4 samples, seed 3" in (tmp_path / "a" / "sweep.md").read_text()
