@@ -33,6 +33,8 @@ __all__ = ["NUMERIC_INDICES", "MAXIMISED", "check_objectives", "pareto_front", "
 NUMERIC_INDICES = tuple(c for c in INDEX_COLUMNS if c != "comfort_class")
 #: Objectives where larger is better.
 MAXIMISED = frozenset({"t15"})
+#: Rows listed in the report's table (all are in results.csv).
+MAX_TABLE_ROWS = 500
 _TABLE_INDICES = ("sv_rms", "sv_vdv", "t15", "comfort_class", "pv_rms.seat", "seat_travel_z", "friction_energy")
 
 
@@ -280,8 +282,11 @@ def _blocks(plan, rows, counts_text, objectives, directory, plots):
     table = [[_fmt(r.get(c)) for c in cols] + [r.get("case", r.get("base_case", "")), r.get("status", "")]
              + [_fmt(r.get(c)) for c in _TABLE_INDICES]
              + ([_fmt(r.get("converged"))] if plan.settings.get("check_convergence") else []) for r in rows]
-    blocks += [("h2", "Results"), ("p", "Every index of every row is in results.csv / results.json."),
-               ("table", header, table)]
+    note = "Every index of every row is in results.csv / results.json."
+    if len(table) > MAX_TABLE_ROWS:
+        note = f"The first {MAX_TABLE_ROWS} of {len(table)} rows; every row, with every index, is in results.csv / results.json."
+    blocks += [("h2", "Results"), ("p", note),
+               ("table", header, table[:MAX_TABLE_ROWS])]
     bad = [r for r in rows if r.get("status") != "ok"]
     if bad:
         blocks += [("h2", "Invalid and failed variants"),
