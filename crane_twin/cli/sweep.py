@@ -81,6 +81,9 @@ def run(args) -> int:
         print(f"crane-twin sweep: {len(plan.variants)} variants x {len(cases)} cases = {len(plan.tasks)} runs"
               f"{f' ({plan.duplicates} duplicates left out)' if plan.duplicates else ''}, "
               f"{len(plan.tasks) - todo} already in {out}, {todo} to run on {where}", file=sys.stderr)
+    executor = None  # connecting to a Dask scheduler can fail: before --out is created
+    if args.dask or jobs > 1:
+        executor = sweep_executor(min(jobs, max(todo, 1)), args.dask)
     out.mkdir(parents=True, exist_ok=True)
     bar = None
     if not quiet:
@@ -94,9 +97,6 @@ def run(args) -> int:
             bar.set_postfix_str(f"{row.get('case', row.get('base_case'))} {row.get('status')}", refresh=False)
             bar.update(1)
 
-    executor = None
-    if args.dask or jobs > 1:
-        executor = sweep_executor(min(jobs, max(todo, 1)), args.dask)
     try:
         counts = run_sweep(plan, store, executor, on_row)
     except KeyboardInterrupt:
