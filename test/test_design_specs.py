@@ -140,3 +140,24 @@ def test_design_options():
     with pytest.raises(ConfigError, match="--jobs .* an integer"):
         check_option("jobs", "1.5")
     assert check_option("duration", "2") == 2.0
+
+
+def test_store_round_trip_and_what_counts_as_done(tmp_path):
+    from crane_twin.design.store import ResultStore, StoreError
+
+    store = ResultStore(tmp_path)
+    store.add({"key": "a", "status": "ok", "sv_rms": 0.1, "converged": None})
+    store.add({"key": "b", "status": "invalid", "reason": "seat.mass: out of range", "converged": None})
+    store.add({"key": "c", "status": "ok", "sv_rms": 0.2, "converged": False, "convergence_index": "sv_rms"})
+    again = ResultStore(tmp_path)
+    assert again.rows == store.rows
+    assert again.missing(["a", "b", "c", "d", "a"]) == ["d"]
+    # asking for the convergence check: an ok row without one runs again, an invalid row does not
+    assert again.missing(["a", "b", "c", "d"], need_convergence=True) == ["a", "d"]
+    header, *lines = (tmp_path / "results.csv").read_text().splitlines()
+    assert header == "key,status,sv_rms,converged,reason,convergence_index"
+    assert lines[2] == "c,ok,0.2,false,,sv_rms"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left
+    (tmp_path / "results.json").write_text("{not json")
+    with pytest.raises(StoreError, match="cannot be read as results"):
+        ResultStore(tmp_path)
