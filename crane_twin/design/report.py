@@ -25,6 +25,7 @@ import numpy as np
 from crane_twin.design.record import INDEX_COLUMNS
 from crane_twin.design.store import atomic_write_text
 from crane_twin.errors import ConfigError
+from crane_twin.outputs import staged_directory
 from crane_twin.report.render import format_number
 
 __all__ = ["NUMERIC_INDICES", "MAXIMISED", "check_objectives", "pareto_front", "variant_table", "write_sweep_report"]
@@ -257,7 +258,7 @@ def _render_html(title, blocks, directory):
     return "".join(parts)
 
 
-def _blocks(plan, rows, counts_text, objectives, directory, plots):
+def _blocks(plan, rows, counts_text, objectives, plot_dir):
     axes = plan.axes
     cols = [a.column for a in axes]
     blocks = [("list", [f"vary: {' '.join(plan.settings['vary'])}",
@@ -313,17 +314,17 @@ def _blocks(plan, rows, counts_text, objectives, directory, plots):
                              f"{len(front)} of {len(table_v)} variants are not dominated."),
                        ("table", design_cols + list(objectives),
                         [[_fmt(v) for v in table_v[i][0]] + [_fmt(v) for v in table_v[i][1]] for i in front])]
-            if plots:
-                plot_pareto(directory / "plots" / "pareto.png", table_v, front, objectives)
+            if plot_dir is not None:
+                plot_pareto(plot_dir / "pareto.png", table_v, front, objectives)
                 blocks.append(("img", "Pareto front", "plots/pareto.png"))
-    if plots and ok:
+    if plot_dir is not None and ok:
         blocks.append(("h2", "Plots"))
         for n, axis in enumerate(axes):
             name = f"plots/axis_{n}.png"
-            plot_axis(directory / name, rows, axis, [a.column for a in axes], plan.settings["design"] == "grid")
+            plot_axis(plot_dir / Path(name).name, rows, axis, [a.column for a in axes], plan.settings["design"] == "grid")
             blocks.append(("img", f"every index against {axis.column}", name))
         if plan.settings["design"] == "grid" and len(axes) == 2 and all(len(a.grid()) > 1 for a in axes):
-            plot_heatmap(directory / "plots" / "heatmap_sv_rms.png", rows, axes)
+            plot_heatmap(plot_dir / "heatmap_sv_rms.png", rows, axes)
             blocks.append(("img", "SV_RMS over the grid", "plots/heatmap_sv_rms.png"))
     return blocks
 
@@ -347,8 +348,11 @@ def write_sweep_report(directory, plan, store, counts_text="", objectives=None, 
     directory = Path(directory)
     rows = [store.get(k) for k in plan.keys if store.get(k) is not None]
     if plots:
-        (directory / "plots").mkdir(exist_ok=True)
-    blocks = _blocks(plan, rows, counts_text, objectives, directory, plots)
+        # the figures appear as a whole folder or not at all (crane_twin.outputs)
+        with staged_directory(directory / "plots") as stage:
+            blocks = _blocks(plan, rows, counts_text, objectives, stage)
+    else:
+        blocks = _blocks(plan, rows, counts_text, objectives, None)
     title = "Design sweep"
     atomic_write_text(directory / "sweep.md", _render_md(title, blocks))
     atomic_write_text(directory / "sweep.html", _render_html(title, blocks, directory))
