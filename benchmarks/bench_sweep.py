@@ -44,6 +44,7 @@ def main(argv=None):
     parser.add_argument("--no-cli", action="store_true", help="skip the crane-twin simulate processes")
     args = parser.parse_args(argv)
 
+    from crane_twin.design.record import TIMING_COLUMNS
     from crane_twin.design.store import ResultStore
     from crane_twin.design.sweep import plan_sweep, run_sweep, sweep_executor
     from crane_twin.design.variants import parse_vary, resolve_variant
@@ -88,8 +89,10 @@ def main(argv=None):
         two_wall = time.perf_counter() - wall0
         rows1, rows2 = ResultStore(f"{tmp}/one").rows, ResultStore(f"{tmp}/two").rows
     assert counts1.ok == counts2.ok == n, (counts1, counts2)
-    same = all({k: v for k, v in rows1[key].items() if k != "wall_s"}
-               == {k: v for k, v in rows2[key].items() if k != "wall_s"} for key in rows1)
+    same = all({k: v for k, v in rows1[key].items() if k not in TIMING_COLUMNS}
+               == {k: v for k, v in rows2[key].items() if k not in TIMING_COLUMNS} for key in rows1)
+    worker_cpu = sum(r["cpu_s"] for r in rows2.values())
+    cpu1 = [r["cpu_s"] for r in rows1.values()]  # completion order: the first pays the one-time loads
 
     rate = {name: n / wall for name, wall in (("base", base_wall), ("one", one_wall), ("two", two_wall))}
     print(f"baseline, simulate one at a time: {base_wall:7.2f} s wall ({base_cpu:.2f} s CPU), "
@@ -102,6 +105,13 @@ def main(argv=None):
     print(f"sweep --jobs 2 (LocalExecutor):   {two_wall:7.2f} s wall, {rate['two']:.3f} variant-cases/s, "
           f"first row after {first[0]:.2f} s (worker start-up); ratio to baseline {rate['two'] / rate['base']:.2f}x"
           + (f", to the simulate processes {cli_wall / two_wall:.2f}x" if cli_wall else ""))
+    print(f"CPU per variant-case: simulate {base_cpu / n:.3f} s, sweep --jobs 1 {one_cpu / n:.3f} s "
+          f"({100 * (one_cpu / base_cpu - 1):+.1f} %), in the --jobs 2 workers {worker_cpu / n:.3f} s "
+          f"({100 * (worker_cpu / base_cpu - 1):+.1f} %; worker start-up not included)")
+    if n > 1:
+        later = sorted(cpu1[1:])[len(cpu1[1:]) // 2]
+        print(f"sweep --jobs 1 rows: the first {cpu1[0]:.3f} s CPU (loads the comfort filters and kinematics "
+              f"once), the others' median {later:.3f} s ({100 * (later / (base_cpu / n) - 1):+.1f} % of simulate's)")
     print(f"rows of --jobs 1 and --jobs 2 identical: {same}; load average {os.getloadavg()[0]:.2f} at the end")
 
 

@@ -12,6 +12,7 @@ import yaml
 
 from crane_twin.cli import main
 from crane_twin.comfort import evaluate
+from crane_twin.design.record import TIMING_COLUMNS
 from crane_twin.design.store import ResultStore
 from crane_twin.design.sweep import parse_cases, plan_sweep, run_sweep
 from crane_twin.design.variants import parse_vary, resolve_variant
@@ -31,8 +32,8 @@ def _same_results(a, b):
     """Rows equal in everything but the wall time."""
     assert set(a) == set(b)
     for key in a:
-        ra = {k: v for k, v in a[key].items() if k != "wall_s"}
-        rb = {k: v for k, v in b[key].items() if k != "wall_s"}
+        ra = {k: v for k, v in a[key].items() if k not in TIMING_COLUMNS}
+        rb = {k: v for k, v in b[key].items() if k not in TIMING_COLUMNS}
         assert ra == rb
 
 

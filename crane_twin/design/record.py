@@ -40,7 +40,7 @@ from crane_twin.design.variants import apply_assignments, check_path, resolve_va
 from crane_twin.errors import ConfigError, CraneTwinError
 
 __all__ = ["VariantTask", "evaluate_variant", "task_key", "comfort_report", "engineering_figures",
-           "INDEX_COLUMNS", "DEFAULT_STEP_NS"]
+           "INDEX_COLUMNS", "TIMING_COLUMNS", "DEFAULT_STEP_NS"]
 
 #: The simulator's RK4 step [ns] (crane_twin.model.simulator.DT_NS; not imported
 #: here so that building tasks does not load the compiled kernel).
@@ -58,6 +58,8 @@ def _index_columns():
 
 #: Result columns of an evaluated row, in order (numbers except comfort_class).
 INDEX_COLUMNS = tuple(_index_columns())
+#: Columns that measure the evaluation, not the variant.
+TIMING_COLUMNS = ("wall_s", "cpu_s")
 
 
 @dataclass(frozen=True)
@@ -235,7 +237,9 @@ def evaluate_variant(task: VariantTask) -> dict:
         ``status`` ("ok" | "invalid" | "failed"), ``reason`` ("" when ok),
         the :data:`INDEX_COLUMNS` (None unless ok), ``converged`` (None unless
         asked; then also ``convergence_max_change``, ``convergence_index``),
-        ``duration_s``, ``step_ns`` and ``wall_s``.
+        ``duration_s``, ``step_ns`` and the :data:`TIMING_COLUMNS` ``wall_s``,
+        ``cpu_s`` (this evaluation's wall and CPU time [s], the only fields
+        that differ between two evaluations of one task).
 
     Raises
     ------
@@ -243,7 +247,7 @@ def evaluate_variant(task: VariantTask) -> dict:
         An unknown path or case value (bad input of the whole study, not of
         this variant).
     """
-    start = time.perf_counter()
+    start, cpu0 = time.perf_counter(), time.process_time()
     raw, case, key = _prepare(task)
     row = {"key": key, "base_case": str(task.case), "case": case.name, **varied_values(task, raw),
            "status": "ok", "reason": "", **dict.fromkeys(INDEX_COLUMNS), "converged": None,
@@ -251,7 +255,8 @@ def evaluate_variant(task: VariantTask) -> dict:
     try:
         params = resolve_variant(raw, {}, source=f"variant of {task.source or 'the base file'}")
     except ConfigError as error:
-        row.update(status="invalid", reason=str(error), wall_s=time.perf_counter() - start)
+        row.update(status="invalid", reason=str(error), wall_s=time.perf_counter() - start,
+                   cpu_s=time.process_time() - cpu0)
         return row
     try:
         result = _simulate(params, case, task)
@@ -260,7 +265,8 @@ def evaluate_variant(task: VariantTask) -> dict:
         if task.check_convergence:
             row.update(_convergence(params, case, task, report))
     except CraneTwinError as error:  # diverged, or a record the evaluator refuses
-        row.update(status="failed", reason=f"{type(error).__name__}: {error}", wall_s=time.perf_counter() - start)
+        row.update(status="failed", reason=f"{type(error).__name__}: {error}", wall_s=time.perf_counter() - start,
+                   cpu_s=time.process_time() - cpu0)
         return row
     row.update(sv_rms=_number(report["sv_rms"]), sv_vdv=_number(report["sv_vdv"]), t15=_number(report["t15"]),
                comfort_class=report["comfort_class"])
@@ -268,5 +274,5 @@ def evaluate_variant(task: VariantTask) -> dict:
         row[f"pv_rms.{loc}"] = _number(report["locations"][loc]["pv_rms"])
         row[f"pv_vdv.{loc}"] = _number(report["locations"][loc]["pv_vdv"])
     row.update(figures)
-    row["wall_s"] = time.perf_counter() - start
+    row.update(wall_s=time.perf_counter() - start, cpu_s=time.process_time() - cpu0)
     return row
