@@ -38,7 +38,7 @@ _FORMS = "a list (4e3,9e3,16e3), a range with a count (4e3:16e3:7, optionally :l
 def parse_factor(text: str) -> float | None:
     """The factor of ``"x0.5"`` (0.5), or None if ``text`` is not a factor."""
     text = text.strip()
-    if not text[:1] in ("x", "X"):
+    if text[:1] not in ("x", "X"):
         return None
     try:
         value = float(text[1:])

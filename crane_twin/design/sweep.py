@@ -2,7 +2,7 @@
 
 :func:`plan_sweep` checks every input before anything runs or is written
 (axes, design, cases, duration; a variant that fails the parameter
-validation is not an input error, it becomes an "invalid" row). 
+validation is not an input error, it becomes an "invalid" row).
 :func:`run_sweep` evaluates the plan's missing keys through a
 :class:`crane_twin.study.executor.Executor` and adds each row to the
 :class:`~crane_twin.design.store.ResultStore` as it finishes. A row depends
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from crane_twin.cases import CASE_NAMES, parse_case
 from crane_twin.design.designs import check_option, design_points
 from crane_twin.design.record import DEFAULT_STEP_NS, VariantTask, evaluate_variant, task_key
-from crane_twin.errors import ConfigError, UnknownCaseError
+from crane_twin.errors import UnknownCaseError
 
 __all__ = ["SweepPlan", "parse_cases", "plan_sweep", "run_sweep", "RunCounts", "sweep_executor", "WORKER_MODULES"]
 
