@@ -12,6 +12,10 @@ full 14 s run:
 - ``sweep --jobs 1``: the design layer's run in this process (variant
   resolution, simulate, comfort report, seat travel / drive / friction
   figures, the atomic store rewrite per row): its overhead over the baseline;
+- interleaved: per variant, ``simulate`` and the sweep's ``evaluate_variant``
+  one after the other, CPU time of each summed: the per-run overhead of the
+  sweep's record with both under the same load (a shared machine's load
+  drifts between the sequential measurements above);
 - ``sweep --jobs 2``: the same through ``LocalExecutor(2)``, the worker
   processes' start-up (imports, loading the kernel) included.
 
@@ -44,7 +48,7 @@ def main(argv=None):
     parser.add_argument("--no-cli", action="store_true", help="skip the crane-twin simulate processes")
     args = parser.parse_args(argv)
 
-    from crane_twin.design.record import TIMING_COLUMNS
+    from crane_twin.design.record import TIMING_COLUMNS, evaluate_variant
     from crane_twin.design.store import ResultStore
     from crane_twin.design.sweep import plan_sweep, run_sweep, sweep_executor
     from crane_twin.design.variants import parse_vary, resolve_variant
@@ -58,11 +62,20 @@ def main(argv=None):
     print(f"{n} variants of {CASE}, {args.duration:g} s each; load average {os.getloadavg()[0]:.2f} at the start")
 
     simulate(params, CASE, duration_s=0.01)  # load the compiled kernel (the workers pay theirs below)
+    import crane_twin.comfort  # noqa: F401  (scipy.signal: once per process, 1.4 s of CPU here)
     variants = [resolve_variant(params, v) for v in plan.variants]
     wall0, cpu0 = time.perf_counter(), time.process_time()
     for p in variants:
         simulate(p, CASE, duration_s=args.duration)
     base_wall, base_cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+
+    inter_sim = inter_rec = 0.0
+    for task, p in zip(plan.tasks, variants):
+        cpu0 = time.process_time()
+        simulate(p, CASE, duration_s=args.duration)
+        cpu1 = time.process_time()
+        evaluate_variant(task)
+        inter_sim, inter_rec = inter_sim + cpu1 - cpu0, inter_rec + time.process_time() - cpu1
 
     with tempfile.TemporaryDirectory() as tmp:
         cli_wall = None
@@ -108,6 +121,8 @@ def main(argv=None):
     print(f"CPU per variant-case: simulate {base_cpu / n:.3f} s, sweep --jobs 1 {one_cpu / n:.3f} s "
           f"({100 * (one_cpu / base_cpu - 1):+.1f} %), in the --jobs 2 workers {worker_cpu / n:.3f} s "
           f"({100 * (worker_cpu / base_cpu - 1):+.1f} %; worker start-up not included)")
+    print(f"interleaved, CPU per variant-case: simulate {inter_sim / n:.3f} s, evaluate_variant {inter_rec / n:.3f} s "
+          f"({100 * (inter_rec / inter_sim - 1):+.1f} %)")
     if n > 1:
         later = sorted(cpu1[1:])[len(cpu1[1:]) // 2]
         print(f"sweep --jobs 1 rows: the first {cpu1[0]:.3f} s CPU (loads the comfort filters and kinematics "
