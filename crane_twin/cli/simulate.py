@@ -57,6 +57,9 @@ def run(args) -> int:
     for name in ("accel_decimation", "joint_decimation"):
         if getattr(args, name) < 1:
             raise CraneTwinError(f"--{name.replace('_', '-')} must be an integer >= 1, got {getattr(args, name)}")
+    if args.check_convergence and args.duration < 1.0:
+        raise CraneTwinError(f"--check-convergence compares comfort indices, which need --duration >= 1 s "
+                             f"(their 1 s running-RMS window), got {args.duration:g}")
     params = load_parameters(args.config)
     try:
         args.out.mkdir(parents=True, exist_ok=True)
