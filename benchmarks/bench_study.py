@@ -20,6 +20,7 @@ CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 
 
 def _study(out, jobs, extra):
+    """(wall of the study, sum of its cases' wall times) [s]."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     start = time.monotonic()
     proc = subprocess.run([sys.executable, "-c", CLI, "study", "--out", str(out), "--no-plots",
@@ -27,7 +28,8 @@ def _study(out, jobs, extra):
     wall = time.monotonic() - start
     if proc.returncode != 0:
         raise SystemExit(f"study {extra} exited {proc.returncode}:\n{proc.stderr[-3000:]}")
-    return wall
+    cases = json.loads((Path(out) / "study.json").read_text())["cases"]
+    return wall, sum(row["elapsed_s"] for row in cases.values())
 
 
 def _numbers(x, path=""):
@@ -61,13 +63,15 @@ def main():
     parser.add_argument("--in-process-only", action="store_true")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        fast = _study(Path(tmp) / "in_process", args.jobs, ["--in-process"])
-        print(f"study --in-process, 24 cases, --jobs {args.jobs}: {fast:.1f} s wall", flush=True)
+        fast, fast_cases = _study(Path(tmp) / "in_process", args.jobs, ["--in-process"])
+        print(f"study --in-process, 24 cases, --jobs {args.jobs}: {fast:.1f} s wall "
+              f"(cases {fast_cases:.1f} s together, {fast_cases / 24:.2f} s each)", flush=True)
         if args.in_process_only:
             return
-        ros = _study(Path(tmp) / "ros", args.jobs, [])
+        ros, ros_cases = _study(Path(tmp) / "ros", args.jobs, [])
         print(f"study through ROS,   24 cases, --jobs {args.jobs}: {ros:.1f} s wall "
-              f"({ros / fast:.1f} x the in-process study)")
+              f"(cases {ros_cases:.1f} s together, {ros_cases / 24:.2f} s each; {ros / fast:.1f} x the "
+              f"in-process study's wall)")
         rel, where = _worst_difference(Path(tmp) / "ros", Path(tmp) / "in_process")
         print(f"largest relative difference of any report.json number: {rel:.2g} ({where})")
 
