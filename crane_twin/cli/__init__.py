@@ -21,6 +21,7 @@ SUBCOMMANDS = {
     "replay": ("crane_twin.cli.replay", "publish a bag's messages with their timing"),
     "study": ("crane_twin.cli.study", "run the paper's load-case study"),
     "urdf": ("crane_twin.cli.urdf", "write the crane's URDF for a load case"),
+    "sweep": ("crane_twin.cli.sweep", "sweep parameters and cases in-process: results, plots, Pareto front"),
 }
 
 
