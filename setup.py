@@ -49,6 +49,7 @@ setup(
         ],
         "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
+        "optimize": ["optuna>=5.0"],  # crane-twin optimize (TPE with Trial.set_constraint, new in 5.0)
     },
     zip_safe=True,
     maintainer="crane_twin developers",

@@ -21,6 +21,7 @@ SUBCOMMANDS = {
     "replay": ("crane_twin.cli.replay", "publish a bag's messages with their timing"),
     "study": ("crane_twin.cli.study", "run the paper's load-case study"),
     "sweep": ("crane_twin.cli.sweep", "sweep parameters and cases in-process: results, plots, Pareto front"),
+    "optimize": ("crane_twin.cli.optimize", "optimise parameters for comfort under constraints (Optuna)"),
 }
 
 

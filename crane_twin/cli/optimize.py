@@ -1,0 +1,146 @@
+"""Optimise parameters for comfort under constraints: best.yaml, history, convergence plot."""
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from crane_twin.cycle import RUN_DURATION_S
+from crane_twin.errors import ConfigError
+
+EPILOG = """PATH: a numeric leaf of config/crane.yaml or one element of it (seat.support_damping[2]);
+range LOW:HIGH, LOW:HIGH:log, or factors of the file's value x0.5:x2.
+INDEX (objective, constraints): sv_rms sv_vdv t15 pv_rms.<location> pv_vdv.<location>
+seat_travel_x|y|z drive_max_<drive> friction_energy. See docs/design.md."""
+
+
+def add_arguments(parser):
+    parser.epilog = EPILOG
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.add_argument("--vary", action="append", required=True, metavar="PATH=LOW:HIGH",
+                        help="a parameter and its search range (repeat for more)")
+    parser.add_argument("--objective", required=True, metavar="INDEX[:mean|max|min]",
+                        help="index to minimise, aggregated over the cases (default mean)")
+    parser.add_argument("--maximize", action="store_true", help="maximise the objective instead (e.g. t15)")
+    parser.add_argument("--constraint", action="append", default=[], metavar="INDEX<=LIMIT",
+                        help="a limit every case must meet, INDEX<=LIMIT or INDEX>=LIMIT (repeatable)")
+    parser.add_argument("--cases", required=True, metavar="LIST",
+                        help="load cases: names, 'all' or patterns, comma-separated")
+    parser.add_argument("--budget", required=True, help="trials (each: one variant over every case)")
+    parser.add_argument("--out", required=True, type=Path,
+                        help="results folder (an existing one of optimize or sweep is resumed)")
+    parser.add_argument("--seed", default="0", help="sampler seed (default 0)")
+    parser.add_argument("--batch", default="4",
+                        help="trials evaluated at once (default 4; fixed, so results do not depend on --jobs)")
+    runner = parser.add_mutually_exclusive_group()
+    runner.add_argument("--jobs", default=None, help="worker processes (default: one per core; 1 = in this process)")
+    runner.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask scheduler (tcp://host:8786)")
+    parser.add_argument("--duration", default=str(RUN_DURATION_S),
+                        help=f"simulated time per run [s] (default {RUN_DURATION_S:g}; indices at t = 13 s)")
+    parser.add_argument("--config", type=Path, default=None, help="base parameter file (default config/crane.yaml)")
+    parser.add_argument("--no-plots", action="store_true", help="no convergence.png")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def _check_int(name, text, low):
+    try:
+        value = int(text)
+        if value != float(text):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ConfigError(f"--{name} must be an integer >= {low}, got {text!r}") from None
+    if value < low:
+        raise ConfigError(f"--{name} must be an integer >= {low}, got {value}")
+    return value
+
+
+def _check_out(out):
+    """The results folder: new, empty, or one of optimize or sweep (holding results.json)."""
+    out = Path(out).expanduser().absolute()
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / "results.json").exists():
+        raise ConfigError(f"--out {out} is not empty and holds no results.json of optimize or sweep; "
+                          f"choose another folder")
+    return out
+
+
+def _progress(problem, quiet):
+    def on_batch(records):
+        if quiet:
+            return
+        from crane_twin.design.optimize import best_record
+
+        best = best_record(records, problem.objective)
+        text = "no feasible trial yet"
+        if best is not None and best.feasible:
+            text = f"best {problem.objective.name} = {best.objective:.5g} (trial {best.number})"
+        print(f"crane-twin optimize: {len(records)}/{problem.budget} trials, {text}", file=sys.stderr)
+    return on_batch
+
+
+def run(args) -> int:
+    from crane_twin.design.designs import check_option
+    from crane_twin.design.optimize import (Problem, StoreEvaluator, optimize, parse_bound, parse_constraint,
+                                            parse_objective)
+    from crane_twin.design.optimize_report import write_outputs
+    from crane_twin.design.store import ResultStore
+    from crane_twin.design.sweep import parse_cases
+    from crane_twin.model.parameters import load_parameters
+    from crane_twin.study.executor import make_executor
+
+    try:
+        import optuna  # noqa: F401
+    except ImportError:
+        raise ConfigError("crane-twin optimize needs Optuna: pip install 'crane_twin[optimize]'") from None
+    # Every input is checked before anything in --out is created or changed.
+    params = load_parameters(args.config)
+    objective = parse_objective(args.objective, "maximize" if args.maximize else "minimize")
+    constraints = tuple(parse_constraint(text) for text in args.constraint)
+    bounds = tuple(parse_bound(text, params.raw) for text in args.vary)
+    cases = tuple(parse_cases(args.cases))
+    problem = Problem(bounds, objective, constraints, cases, budget=_check_int("budget", args.budget, 1),
+                      seed=check_option("seed", args.seed), batch=_check_int("batch", args.batch, 1),
+                      duration_s=check_option("duration", args.duration))
+    jobs = check_option("jobs", args.jobs) if args.jobs is not None else (os.cpu_count() or 1)
+    out = _check_out(args.out)
+    store = ResultStore(out)  # loads (and checks) an earlier run's results
+
+    settings = {"vary": list(args.vary), "objective": objective.name, "direction": objective.direction,
+                "constraints": [c.name for c in constraints], "cases": list(cases), "budget": problem.budget,
+                "seed": problem.seed, "batch": problem.batch, "duration_s": problem.duration_s,
+                "parameter_file": params.source, "sampler": "optuna TPESampler"}
+    if not args.quiet:
+        where = f"Dask {args.dask}" if args.dask else (f"{jobs} processes" if jobs > 1 else "this process")
+        print(f"crane-twin optimize: {problem.budget} trials x {len(cases)} cases on {where}, "
+              f"{len(store)} rows already in {out}", file=sys.stderr)
+    out.mkdir(parents=True, exist_ok=True)
+    executor = make_executor(jobs, args.dask) if (args.dask or jobs > 1) else None
+    evaluate = StoreEvaluator(params, store, executor, problem.duration_s)
+    try:
+        result = optimize(problem, evaluate, params, _progress(problem, args.quiet))
+    except KeyboardInterrupt:
+        store.write()
+        print(f"crane-twin optimize: interrupted; {out / 'results.json'} holds the {len(store)} runs finished; "
+              f"the same command resumes", file=sys.stderr)
+        raise
+    finally:
+        if executor is not None:
+            executor.close()
+    write_outputs(out, result, params, settings, plots=not args.no_plots)
+    best = result.best
+    if best is None:
+        print("crane-twin optimize: no trial could be evaluated; see history.csv", file=sys.stderr)
+        return 1
+    values = ", ".join(f"{path} = {value:.6g}" for path, value in best.values.items())
+    print(f"best: trial {best.number}: {values}: {objective.name} = {best.objective:.6g}"
+          + "".join(f", {c.index} = {best.constraints[c.name]:.4g}" for c in constraints))
+    for row in best.rows:
+        if row.get("converged") is False:
+            print(f"crane-twin optimize: warning: the best is not converged in {row['case']}: "
+                  f"{row.get('convergence_index')} moves {100 * row.get('convergence_max_change', 0):.3g} % "
+                  f"at half the step", file=sys.stderr)
+    if not best.feasible:
+        print("crane-twin optimize: warning: no trial met the constraints; best.yaml is the least infeasible",
+              file=sys.stderr)
+    print(f"wrote {out / 'best.yaml'}, {out / 'optimize.md'} ({result.ran} runs now, {result.reused} reused)")
+    return 0 if best.feasible else 1
