@@ -146,16 +146,21 @@ def _snapshot(folder):
     (("--vary", f"{PATH}=0:300:7"), "continuous range"),
     (("--objective", "sv_rms:median"), "allowed: mean, max, min"),
 ])
-def test_bad_input_exits_2_and_leaves_out_untouched(optimized, tmp_path, capsys, change, expected):
-    argv = _argv(optimized)
+def test_bad_input_exits_2_and_leaves_out_untouched(tmp_path, capsys, change, expected):
+    from crane_twin.design.store import ResultStore
+
+    earlier = tmp_path / "earlier"  # a folder of an earlier optimisation: a store and its files
+    ResultStore(earlier).write()
+    (earlier / "best.yaml").write_text("# an earlier result\n")
+    argv = _argv(earlier)
     option, value = change
     argv[argv.index(option) + 1] = value
-    before = _snapshot(optimized)
+    before = _snapshot(earlier)
     capsys.readouterr()
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and expected in err, err
-    assert _snapshot(optimized) == before
+    assert _snapshot(earlier) == before
     fresh = tmp_path / "new"
     argv[argv.index("--out") + 1] = str(fresh)
     assert main(argv) == 2 and not fresh.exists()

@@ -64,18 +64,39 @@ def _check_out(out):
     return out
 
 
-def _progress(problem, quiet):
-    def on_batch(records):
-        if quiet:
+class _Progress:
+    """A tqdm bar over the trials (time left), its postfix the best feasible so far."""
+
+    def __init__(self, problem, quiet):
+        self.problem = problem
+        self.bar = None
+        if not quiet:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=problem.budget, unit="trial", desc="optimize", file=sys.stderr, dynamic_ncols=True)
+
+    def __call__(self, records):
+        if self.bar is None:
             return
         from crane_twin.design.optimize import best_record
 
-        best = best_record(records, problem.objective)
-        text = "no feasible trial yet"
+        best = best_record(records, self.problem.objective)
         if best is not None and best.feasible:
-            text = f"best {problem.objective.name} = {best.objective:.5g} (trial {best.number})"
-        print(f"crane-twin optimize: {len(records)}/{problem.budget} trials, {text}", file=sys.stderr)
-    return on_batch
+            self.bar.set_postfix_str(f"best {self.problem.objective.name} {best.objective:.5g} (trial {best.number})",
+                                     refresh=False)
+        self.bar.update(len(records) - self.bar.n)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def checking(self, best):
+        """Before the best's half-step repeat."""
+        if self.bar is not None:
+            self.close()
+            print(f"crane-twin optimize: best trial {best.number}; repeating its runs at half the step "
+                  f"(convergence check)", file=sys.stderr)
 
 
 def run(args) -> int:
@@ -116,9 +137,11 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     executor = make_executor(jobs, args.dask) if (args.dask or jobs > 1) else None
     evaluate = StoreEvaluator(params, store, executor, problem.duration_s)
+    progress = _Progress(problem, args.quiet)
     try:
-        result = optimize(problem, evaluate, params, _progress(problem, args.quiet))
+        result = optimize(problem, evaluate, params, progress, progress.checking)
     except KeyboardInterrupt:
+        progress.close()
         store.write()
         print(f"crane-twin optimize: interrupted; {out / 'results.json'} holds the {len(store)} runs finished; "
               f"the same command resumes", file=sys.stderr)
@@ -126,6 +149,7 @@ def run(args) -> int:
     finally:
         if executor is not None:
             executor.close()
+    progress.close()
     write_outputs(out, result, params, settings, plots=not args.no_plots)
     best = result.best
     if best is None:

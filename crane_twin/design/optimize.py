@@ -480,9 +480,16 @@ class StoreEvaluator:
         unique = dict(zip(keys, tasks))
         plan = SweepPlan([], [], [], tasks=list(unique.values()), keys=list(unique),
                          settings={"check_convergence": check_convergence})
+        before = {k: self.store.get(k) for k in plan.keys} if check_convergence else {}
         counts = run_sweep(plan, self.store, self.executor, self.on_row)
         self.ran += counts.ran
         self.reused += counts.already
+        for key, old in before.items():
+            new = self.store.get(key)
+            if old is not None and old.get("status") == "ok" and new.get("status") != "ok":
+                # The half-step repeat failed (diverged): keep the row's result, marked
+                # unconverged, so that a resumed optimisation replays the same trials.
+                self.store.add({**old, "converged": False, "convergence_index": new.get("reason", "")})
         return [self.store.get(k) for k in keys]
 
 
@@ -526,7 +533,7 @@ def base_values(params, bounds) -> dict:
     return {b.path: varied_values(VariantTask(params.raw, {b.path: "x1"}, "D1-F2-d20-F"))[b.path] for b in bounds}
 
 
-def optimize(problem, evaluate, params, on_batch=None) -> OptimizeResult:
+def optimize(problem, evaluate, params, on_batch=None, on_check=None) -> OptimizeResult:
     """Run the optimisation, then check the best for step convergence.
 
     Parameters
@@ -537,12 +544,16 @@ def optimize(problem, evaluate, params, on_batch=None) -> OptimizeResult:
     params : CraneParameters
         The base parameters.
     on_batch : callable(list of TrialRecord), optional
+    on_check : callable(TrialRecord), optional
+        Called with the best before its convergence check runs.
     """
     baseline = base_values(params, problem.bounds)
     baseline_rows = evaluate([({}, case) for case in problem.cases])
     records = run_trials(problem, evaluate, baseline, on_batch)
     best = best_record(records, problem.objective)
     if best is not None:
+        if on_check is not None:
+            on_check(best)
         # The half-step repeat of the best's runs: their rows gain "converged".
         best.rows = evaluate([(best.values, case) for case in problem.cases], check_convergence=True)
     return OptimizeResult(problem, records, best, baseline_rows, baseline,
