@@ -164,3 +164,53 @@ def test_bad_input_exits_2_and_leaves_out_untouched(tmp_path, capsys, change, ex
     fresh = tmp_path / "new"
     argv[argv.index("--out") + 1] = str(fresh)
     assert main(argv) == 2 and not fresh.exists()
+
+
+# The optimiser's loop on a closed-form problem (no simulation): fast, and exact answers known.
+
+def _closed_form_problem(batch, seed=0, budget=40):
+    from crane_twin.design.optimize import Bound, Constraint, Objective, Problem
+
+    # minimise x^2 + y^2 subject to x + y >= 1: the optimum is x = y = 0.5, objective 0.5.
+    return Problem((Bound("x", -2.0, 2.0), Bound("y", -2.0, 2.0)), Objective("f"),
+                   (Constraint("s", ">=", 1.0),), ("A",), budget=budget, seed=seed, batch=batch)
+
+
+def _closed_form(pairs, check_convergence=False):
+    out = []
+    for values, case in pairs:
+        x, y = values.get("x", 0.0), values.get("y", 0.0)
+        out.append({"status": "ok", "case": case, "f": x * x + y * y, "s": x + y})
+    return out
+
+
+def test_constraint_is_honoured_and_the_sequence_is_seeded():
+    from crane_twin.design.optimize import best_record, run_trials
+
+    problem = _closed_form_problem(batch=4)
+    records = run_trials(problem, _closed_form, baseline={"x": 0.0, "y": 0.0})
+    assert records[0].values == {"x": 0.0, "y": 0.0} and not records[0].feasible  # the base file first
+    best = best_record(records, problem.objective)
+    assert best.feasible and best.constraints["s>=1"] >= 1.0
+    # Infeasible trials with a lower objective exist (the unconstrained minimum is 0): they never win.
+    assert any(r.objective < best.objective for r in records if not r.feasible)
+    again = run_trials(problem, _closed_form, baseline={"x": 0.0, "y": 0.0})
+    assert [r.values for r in again] == [r.values for r in records]
+    other = run_trials(_closed_form_problem(batch=4, seed=1), _closed_form)
+    assert [r.values for r in other] != [r.values for r in records]
+
+
+def test_failed_trials_are_told_as_failures():
+    from crane_twin.design.optimize import best_record, run_trials
+
+    def half_invalid(pairs, check_convergence=False):
+        rows = _closed_form(pairs)
+        for (values, _), row in zip(pairs, rows):
+            if values["x"] < 0:
+                row.update(status="invalid", reason="x < 0", f=None)
+        return rows
+
+    records = run_trials(_closed_form_problem(batch=3, budget=15), half_invalid)
+    assert {r.status for r in records} == {"ok", "invalid"}
+    assert all(r.objective is None and "x < 0" in r.reason for r in records if r.status == "invalid")
+    assert best_record(records, _closed_form_problem(batch=3).objective).values["x"] >= 0

@@ -95,8 +95,8 @@ class _Progress:
         """Before the best's half-step repeat."""
         if self.bar is not None:
             self.close()
-            print(f"crane-twin optimize: best trial {best.number}; repeating its runs at half the step "
-                  f"(convergence check)", file=sys.stderr)
+            print(f"crane-twin optimize: best trial {best.number}; convergence check: its runs at half the step "
+                  f"(unless the store has them)", file=sys.stderr)
 
 
 def run(args) -> int:
