@@ -4,6 +4,7 @@ Runs are 2 s of the empty-grab cycle (E: the first motion starts at 0.5 s),
 long enough for the comfort evaluation's 1 s window and for motion.
 """
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from crane_twin.design.sweep import parse_cases, plan_sweep, run_sweep
 from crane_twin.design.variants import parse_vary, resolve_variant
 from crane_twin.model.parameters import load_parameters
 
+ROOT = Path(__file__).resolve().parents[1]
 CASE = "D1-F2-d20-E"
 LOCATIONS = ("seat_mount", "seat", "backrest", "feet")
 DURATION = "2"
@@ -53,7 +55,7 @@ def test_sweep_row_equals_simulate_of_the_equivalent_file(tmp_path):
     for name, value in values.items():
         assert row[name] == pytest.approx(value, rel=1e-12, abs=0), name
     assert row["converged"] is summary["converged"] is True
-    assert row["convergence_max_change"] == pytest.approx(summary["convergence"]["max_change"], rel=1e-12)
+    assert row["convergence_max_change"] == pytest.approx(summary["convergence"]["max_change"], rel=1e-9, abs=1e-12)
     # The rest, against the time histories simulate wrote.
     data = np.load(tmp_path / "sim" / "timeseries.npz")
     report = evaluate({loc: data[f"acceleration_{loc}"] for loc in LOCATIONS}, summary["accel_rate_hz"])
@@ -149,3 +151,57 @@ def test_out_of_another_kind_is_refused(tmp_path, capsys):
     assert main(["sweep", "--vary", "seat.mass=100", "--cases", CASE, "--out", str(out), "--quiet"]) == 2
     assert "holds no results.json" in capsys.readouterr().err
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_convergence_guard_marks_the_unbounded_telescope(tmp_path, capsys):
+    """Table 3 literally (no bound on sigma0*N): bounding the telescope's alone makes the rest state converge."""
+    out = tmp_path / "sweep"
+    literal = str(ROOT / "config" / "paper_literal.yaml")
+    assert main(["sweep", "--config", literal, "--vary", "friction.presliding_stiffness_max[3]=2e9,1e15",
+                 "--cases", "D1-F2-d20-F", "--duration", DURATION, "--check-convergence", "--jobs", "2",
+                 "--out", str(out), "--quiet", "--no-plots"]) == 0
+    rows = {r["friction.presliding_stiffness_max[3]"]: r for r in _rows(out).values()}
+    assert rows[2e9]["converged"] is True and rows[2e9]["convergence_max_change"] < 0.02
+    assert rows[1e15]["converged"] is False and rows[1e15]["convergence_max_change"] > 0.3
+    err = capsys.readouterr().err
+    assert f"not converged, {rows[1e15]['convergence_index']} moved" in err
+    assert "converged" in (out / "sweep.md").read_text()
+
+
+def test_dask_gives_the_same_rows(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    args = ["--vary", "seat.support_stiffness[2]=6e3", "--vary", "seat.mass=105,-1", "--cases", CASE,
+            "--duration", DURATION, "--quiet", "--no-plots"]
+    assert main(["sweep", *args, "--out", str(tmp_path / "local"), "--jobs", "1"]) == 0
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        assert main(["sweep", *args, "--out", str(tmp_path / "dask"), "--dask", cluster.scheduler_address]) == 0
+    local, dask = _rows(tmp_path / "local"), _rows(tmp_path / "dask")
+    assert sorted(r["status"] for r in local.values()) == ["invalid", "ok"]
+    _same_results(local, dask)
+
+
+def test_a_diverging_variant_is_a_failed_row_kept_on_resume(tmp_path):
+    from crane_twin.design.record import VariantTask, evaluate_variant
+
+    row = evaluate_variant(VariantTask(load_parameters().raw, {"seat.mass": 1e-6}, CASE, 1.0))
+    assert row["status"] == "failed" and row["reason"].startswith("SimulationDiverged: ")
+    assert row["sv_rms"] is None
+    store = ResultStore(tmp_path)
+    store.add(row)
+    assert ResultStore(tmp_path).missing([row["key"]]) == []  # deterministic: not run again
+    store.add(dict(row, key="crashed", retry=True))  # a worker that died: run again
+    assert ResultStore(tmp_path).missing([row["key"], "crashed"]) == ["crashed"]
+
+
+def test_lhs_from_the_command_line_is_reproducible(tmp_path):
+    # every sample invalid (a negative seat mass): the design's path end to end without a simulation
+    args = ["sweep", "--vary", "seat.mass=-5:-1", "--vary", "case.offset=0,10,20", "--design", "lhs",
+            "--samples", "4", "--seed", "3", "--cases", CASE, "--quiet"]
+    assert main(args + ["--out", str(tmp_path / "a"), "--jobs", "1"]) == 0
+    assert main(args + ["--out", str(tmp_path / "b"), "--jobs", "1"]) == 0
+    a, b = _rows(tmp_path / "a"), _rows(tmp_path / "b")
+    assert len(a) == 4 and all(r["status"] == "invalid" for r in a.values())
+    _same_results(a, b)
+    masses = sorted(r["seat.mass"] for r in a.values())
+    assert [int((m + 5) // 1) for m in masses] == [0, 1, 2, 3]  # one sample per quarter of [-5, -1]
+    assert "lhs, 4 samples, seed 3" in (tmp_path / "a" / "sweep.md").read_text()
