@@ -7,14 +7,17 @@ limits on other indices that must hold in every case (``--constraint
 seat_travel_z<=0.05``).
 
 Why Optuna's TPE sampler: a simulated variant-case costs seconds, so the
-search must be sample-efficient at budgets of tens; TPE handles bounded,
-log-scaled and mixed boxes, is seeded, proposes several trials at once
+search must be sample-efficient at budgets of tens; TPE handles bounded and
+log-scaled boxes, is seeded, proposes several trials at once
 (``constant_liar``) and treats constraints as constraints
-(``Trial.set_constraint``: an infeasible trial is ranked by its violation,
-never traded against the objective). CMA-ES (``cmaes``) has no constraint
-handling and needs populations of tens per generation; Optuna's GP sampler
-needs torch. On a one-parameter problem a budget of 20 comes within 0.1 %
-of a 41-point grid (test/test_design_optimize.py).
+(``Trial.set_constraint``, Optuna 5's replacement of ``constraints_func``:
+an infeasible trial is ranked by its violation, never traded against the
+objective). CMA-ES (``cmaes``) has no constraint handling and needs
+populations of tens per generation; Optuna's GP sampler needs torch. On the
+one-parameter seat problem of test/test_design_optimize.py a budget of 20
+lands within 1 % of a 41-point grid, and within a tenth of the grid's
+feasible spread; where the optimum lies on a constraint TPE approaches it
+slowly (docs/design.md, "What to expect of it").
 
 Determinism: trials are asked and told in batches of a fixed size
 (``batch``), in trial order, whatever the number of workers, so a seed
