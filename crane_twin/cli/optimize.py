@@ -110,7 +110,7 @@ def run(args) -> int:
     from crane_twin.study.executor import make_executor
 
     try:
-        import optuna  # noqa: F401
+        import optuna
     except ImportError:
         raise ConfigError("crane-twin optimize needs Optuna: pip install 'crane_twin[optimize]'") from None
     # Every input is checked before anything in --out is created or changed.
@@ -129,13 +129,14 @@ def run(args) -> int:
     settings = {"vary": list(args.vary), "objective": objective.name, "direction": objective.direction,
                 "constraints": [c.name for c in constraints], "cases": list(cases), "budget": problem.budget,
                 "seed": problem.seed, "batch": problem.batch, "duration_s": problem.duration_s,
-                "parameter_file": params.source, "sampler": "optuna TPESampler"}
+                "parameter_file": params.source, "sampler": f"optuna {optuna.__version__} TPESampler"}
+    # The executor first: an unreachable Dask scheduler is an input error that leaves --out as it was.
+    executor = make_executor(jobs, args.dask) if (args.dask or jobs > 1) else None
     if not args.quiet:
         where = f"Dask {args.dask}" if args.dask else (f"{jobs} processes" if jobs > 1 else "this process")
         print(f"crane-twin optimize: {problem.budget} trials x {len(cases)} cases on {where}, "
               f"{len(store)} rows already in {out}", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
-    executor = make_executor(jobs, args.dask) if (args.dask or jobs > 1) else None
     evaluate = StoreEvaluator(params, store, executor, problem.duration_s)
     progress = _Progress(problem, args.quiet)
     try:
