@@ -57,6 +57,7 @@ setup(
         "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56",
                  "websockets>=12", "foxglove-sdk>=0.30", "hypothesis>=6.100"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
+        "optimize": ["optuna>=5.0"],  # crane-twin optimize (TPE with Trial.set_constraint, new in 5.0)
     },
     zip_safe=True,
     maintainer="crane_twin developers",

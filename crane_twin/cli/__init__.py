@@ -22,6 +22,7 @@ SUBCOMMANDS = {
     "study": ("crane_twin.cli.study", "run the paper's load-case study"),
     "urdf": ("crane_twin.cli.urdf", "write the crane's URDF for a load case"),
     "sweep": ("crane_twin.cli.sweep", "sweep parameters and cases in-process: results, plots, Pareto front"),
+    "optimize": ("crane_twin.cli.optimize", "optimise parameters for comfort under constraints (Optuna)"),
 }
 
 
