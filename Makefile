@@ -17,7 +17,7 @@ venv: $(STAMP)
 $(STAMP): setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[ros,view,test,dask]'
+	$(BIN)/python -m pip install --quiet -e '.[ros,view,test,dask,optimize]'
 	$(BIN)/python -m crane_twin.model.precompile   # numba's compile now, not silently in the first run
 	touch $(STAMP)
 
