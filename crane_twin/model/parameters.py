@@ -119,23 +119,30 @@ def default_config_path() -> Path:
     raise ConfigError("default config crane.yaml not found; looked in " + ", ".join(str(p) for p in candidates))
 
 
+def _shown(value, limit=160):
+    """``repr(value)`` cut to ``limit`` characters: a message stays one readable line
+    whatever a hostile file holds (a whole file parsed as one string, a huge array)."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+
+
 def _check_leaf(key, spec, leaf):
     if not isinstance(leaf, dict) or set(leaf) != {"value", "unit", "origin"}:
-        raise ConfigError(f"{key}: expected a mapping with exactly 'value', 'unit', 'origin', got {leaf!r}")
+        raise ConfigError(f"{key}: expected a mapping with exactly 'value', 'unit', 'origin', got {_shown(leaf)}")
     if not isinstance(leaf["origin"], str) or not leaf["origin"].strip():
         raise ConfigError(f"{key}.origin: must be a non-empty string (paper table or 'estimate: reason')")
     unit = spec[1]
     if str(leaf["unit"]) != unit:
-        raise ConfigError(f"{key}.unit: expected {unit!r}, got {leaf['unit']!r}")
+        raise ConfigError(f"{key}.unit: expected {unit!r}, got {_shown(leaf['unit'])}")
     value = leaf["value"]
     if isinstance(spec[0], tuple) and spec[0] and isinstance(spec[0][0], str):
         if value not in spec[0]:
-            raise ConfigError(f"{key}: must be one of {', '.join(spec[0])}, got {value!r}")
+            raise ConfigError(f"{key}: must be one of {', '.join(spec[0])}, got {_shown(value)}")
         return value
     shape, _, lo, hi, extra = spec
 
     def bad_type():
-        return ConfigError(f"{key}: expected {'a number' if shape == () else f'an array of numbers of shape {shape}'}, got {value!r}")
+        return ConfigError(f"{key}: expected {'a number' if shape == () else f'an array of numbers of shape {shape}'}, got {_shown(value)}")
 
     try:
         flat = np.asarray(value)
@@ -147,19 +154,19 @@ def _check_leaf(key, spec, leaf):
         raise bad_type()
     array = flat.astype(float)
     if not np.all(np.isfinite(array)):
-        raise ConfigError(f"{key}: must be finite, got {value!r}")
+        raise ConfigError(f"{key}: must be finite, got {_shown(value)}")
     lo_ok = array > lo if extra == "positive" else array >= lo
     if not np.all(lo_ok & (array <= hi)):
         bracket = "(" if extra == "positive" else "["
-        raise ConfigError(f"{key}: out of range, allowed {bracket}{lo:g}, {hi:g}], got {value!r}")
+        raise ConfigError(f"{key}: out of range, allowed {bracket}{lo:g}, {hi:g}], got {_shown(value)}")
     if extra == "increasing" and not np.all(np.diff(array) > 0):
-        raise ConfigError(f"{key}: times must be strictly increasing, got {value!r}")
+        raise ConfigError(f"{key}: times must be strictly increasing, got {_shown(value)}")
     if extra == "inertia":
         if not np.allclose(array, array.T, rtol=0, atol=1e-9 * max(1.0, np.abs(array).max())):
-            raise ConfigError(f"{key}: inertia tensor must be symmetric, got {value!r}")
+            raise ConfigError(f"{key}: inertia tensor must be symmetric, got {_shown(value)}")
         eig = np.linalg.eigvalsh(array)
         if eig[0] <= 0:
-            raise ConfigError(f"{key}: inertia tensor must be positive definite (eigenvalues {eig}), got {value!r}")
+            raise ConfigError(f"{key}: inertia tensor must be positive definite (eigenvalues {eig}), got {_shown(value)}")
         a, b, c = eig
         if a + b < c * (1 - 1e-9):
             raise ConfigError(f"{key}: principal moments {eig} violate the triangle inequality I1 + I2 >= I3 of a real body")
@@ -168,7 +175,7 @@ def _check_leaf(key, spec, leaf):
 
 def _validate(tree, schema, prefix=""):
     if not isinstance(tree, dict):
-        raise ConfigError(f"{prefix or 'top level'}: expected a mapping, got {tree!r}")
+        raise ConfigError(f"{prefix or 'top level'}: expected a mapping, got {_shown(tree)}")
     missing = [k for k in schema if k not in tree]
     if missing:
         raise ConfigError(f"{prefix + '.' if prefix else ''}{missing[0]}: missing key (required keys here: {', '.join(schema)})")
