@@ -17,6 +17,8 @@ design), so a process that finds them there does not import it.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numba import njit
 
@@ -29,6 +31,7 @@ STOPBAND_DB = 80.0
 _DESIGNS = {}  # factor -> (sos, zi) of this process
 
 
+@functools.lru_cache(maxsize=1)
 def _scipy_version():
     from importlib.metadata import PackageNotFoundError, version
 

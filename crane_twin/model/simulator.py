@@ -9,6 +9,7 @@ step with the same output rates (the convergence check,
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -183,6 +184,7 @@ def static_equilibrium(arrays, hold, tol=1e-11, max_iter=60):
     return q, float(np.abs(r).max())
 
 
+@functools.lru_cache(maxsize=1)
 def _code_fingerprint():
     """What the equilibrium's bits depend on besides its inputs: the kernel's and
     this module's source, and the numpy and numba versions."""
