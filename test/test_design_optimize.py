@@ -140,7 +140,7 @@ def _snapshot(folder):
     (("--objective", "sv_rsm"), "unknown index 'sv_rsm'; allowed: sv_rms, sv_vdv, t15"),
     (("--constraint", "seat_travel_w<=0.05"), "unknown index 'seat_travel_w'"),
     (("--constraint", "seat_travel_z=<0.05"), "expected INDEX<=LIMIT"),
-    (("--budget", "0"), "--budget must be an integer >= 1"),
+    (("--budget", "0"), "--budget (trials, each one variant over every case) must be from 1 to 100000, got '0'"),
     (("--vary", f"{PATH}=3000:0"), "LOW"),
     (("--vary", "seat.support_dampin[2]=0:300"), "nearest valid paths: seat.support_damping"),
     (("--vary", f"{PATH}=0:300:7"), "continuous range"),

@@ -41,29 +41,6 @@ def add_arguments(parser):
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
-def _check_int(name, text, low):
-    try:
-        value = int(text)
-        if value != float(text):
-            raise ValueError
-    except (TypeError, ValueError):
-        raise ConfigError(f"--{name} must be an integer >= {low}, got {text!r}") from None
-    if value < low:
-        raise ConfigError(f"--{name} must be an integer >= {low}, got {value}")
-    return value
-
-
-def _check_out(out):
-    """The results folder: new, empty, or one of optimize or sweep (holding results.json)."""
-    out = Path(out).expanduser().absolute()
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} is a file, not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / "results.json").exists():
-        raise ConfigError(f"--out {out} is not empty and holds no results.json of optimize or sweep; "
-                          f"choose another folder")
-    return out
-
-
 class _Progress:
     """A tqdm bar over the trials (time left), its postfix the best feasible so far."""
 
@@ -104,7 +81,7 @@ def run(args) -> int:
     from crane_twin.design.optimize import (Problem, StoreEvaluator, optimize, parse_bound, parse_constraint,
                                             parse_objective)
     from crane_twin.design.optimize_report import write_outputs
-    from crane_twin.design.store import ResultStore
+    from crane_twin.design.store import ResultStore, check_results_folder
     from crane_twin.design.sweep import parse_cases
     from crane_twin.model.parameters import load_parameters
     from crane_twin.study.executor import make_executor
@@ -119,11 +96,11 @@ def run(args) -> int:
     constraints = tuple(parse_constraint(text) for text in args.constraint)
     bounds = tuple(parse_bound(text, params.raw) for text in args.vary)
     cases = tuple(parse_cases(args.cases))
-    problem = Problem(bounds, objective, constraints, cases, budget=_check_int("budget", args.budget, 1),
-                      seed=check_option("seed", args.seed), batch=_check_int("batch", args.batch, 1),
+    problem = Problem(bounds, objective, constraints, cases, budget=check_option("budget", args.budget),
+                      seed=check_option("seed", args.seed), batch=check_option("batch", args.batch),
                       duration_s=check_option("duration", args.duration))
     jobs = check_option("jobs", args.jobs) if args.jobs is not None else (os.cpu_count() or 1)
-    out = _check_out(args.out)
+    out = check_results_folder(args.out, "optimize or sweep")
     store = ResultStore(out)  # loads (and checks) an earlier run's results
 
     settings = {"vary": list(args.vary), "objective": objective.name, "direction": objective.direction,

@@ -5,7 +5,6 @@ import sys
 from pathlib import Path
 
 from crane_twin.cycle import RUN_DURATION_S
-from crane_twin.errors import ConfigError
 
 EPILOG = """PATH: a numeric leaf of config/crane.yaml (seat.support_stiffness), one element
 (seat.support_stiffness[2]), a cycle key (cycle.slew_mid_velocity), or a case axis
@@ -38,20 +37,10 @@ def add_arguments(parser):
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _check_out(out):
-    """The results folder: new, empty, or one of a sweep (holding results.json)."""
-    out = Path(out).expanduser().absolute()
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} is a file, not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / "results.json").exists():
-        raise ConfigError(f"--out {out} is not empty and holds no results.json of a sweep; choose another folder")
-    return out
-
-
 def run(args) -> int:
     from crane_twin.design.designs import check_option
     from crane_twin.design.report import check_objectives, write_sweep_report
-    from crane_twin.design.store import ResultStore
+    from crane_twin.design.store import ResultStore, check_results_folder
     from crane_twin.design.sweep import parse_cases, plan_sweep, run_sweep, sweep_executor
     from crane_twin.design.variants import parse_vary
     from crane_twin.model.parameters import load_parameters
@@ -66,7 +55,7 @@ def run(args) -> int:
     params = load_parameters(args.config)
     plan = plan_sweep(params, axes, cases, design=args.design, samples=samples, seed=seed,
                       duration_s=args.duration, check_convergence=args.check_convergence)
-    out = _check_out(args.out)
+    out = check_results_folder(args.out, "a sweep")
     store = ResultStore(out)  # loads (and checks) an earlier run's results
 
     todo = len(store.missing(plan.keys, args.check_convergence))

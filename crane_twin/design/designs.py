@@ -28,10 +28,13 @@ DESIGNS = {
 #: check of a sweep option is this table, and its errors quote it.
 OPTIONS = {
     "samples": (int, 1, 100_000, "points of --design lhs"),
-    "seed": (int, 0, 2 ** 32 - 1, "seed of --design lhs"),
+    "seed": (int, 0, 2 ** 32 - 1, "seed of --design lhs or of the optimiser"),
     "jobs": (int, 1, 1024, "worker processes at once"),
     "duration": (float, 1.0, 1000.0, "simulated time per run [s] (at least one 1 s running-RMS window)"),
     "grid_points": (int, 1, 100_000, "variants of a grid (the product of the axes' counts)"),
+    # crane-twin optimize
+    "budget": (int, 1, 100_000, "trials, each one variant over every case"),
+    "batch": (int, 1, 1024, "trials evaluated at once"),
 }
 
 

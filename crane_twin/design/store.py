@@ -26,15 +26,39 @@ import math
 import os
 from pathlib import Path
 
-from crane_twin.errors import CraneTwinError
+from crane_twin.errors import ConfigError, CraneTwinError
 
-__all__ = ["ResultStore", "StoreError", "RESULTS_SCHEMA", "atomic_write_text"]
+__all__ = ["ResultStore", "StoreError", "RESULTS_SCHEMA", "atomic_write_text", "check_results_folder"]
 
 RESULTS_SCHEMA = "crane_twin.design.results/1"
 
 
 class StoreError(CraneTwinError):
     """A results folder cannot be read or written."""
+
+
+def check_results_folder(out, command: str) -> Path:
+    """The results folder of ``command``: new, empty, or one holding a store to resume.
+
+    Parameters
+    ----------
+    out : path-like
+        ``--out``.
+    command : str
+        What may own the folder, for the message (``"a sweep"``).
+
+    Raises
+    ------
+    ConfigError
+        ``out`` is a file, or a non-empty folder without ``results.json``
+        (never written into, so another tool's files are never mixed with ours).
+    """
+    out = Path(out).expanduser().absolute()
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / "results.json").exists():
+        raise ConfigError(f"--out {out} is not empty and holds no results.json of {command}; choose another folder")
+    return out
 
 
 def atomic_write_text(path, text: str) -> None:
