@@ -33,8 +33,10 @@ def add_arguments(parser):
 class _Progress:
     """One-line progress display on stderr: simulated time, percentage, real-time factor."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
+    def __init__(self, stream=None):
+        # sys.stderr looked up now, not at import: it may have been replaced since (pytest's capture).
+        self.stream = sys.stderr if stream is None else stream
+        stream = self.stream
         self.start = time.perf_counter()
         self.tty = stream.isatty()
         self.last = -1
