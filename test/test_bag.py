@@ -580,3 +580,45 @@ def test_bag_layer_does_not_import_rclpy(tmp_path):
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_equal_log_times_keep_file_order_when_a_later_chunk_starts_earlier(tmp_path):
+    """A recorder writes derived /tf with the joint states' (earlier) log times, so a
+    later chunk can start before the one in front of it; messages of one topic with
+    equal log times must still come in file order (an Imu stamp jumped back otherwise)."""
+    import struct
+
+    def header(stamp):  # CDR little-endian encapsulation, std_msgs/Header with frame "f"
+        sec, nsec = divmod(stamp, 10**9)
+        return struct.pack("<4siiI", b"\x00\x01\x00\x00", sec, nsec, 2) + b"f\x00"
+
+    def imu_bytes(stamp):
+        head = header(stamp)
+        return head + bytes((-(len(head) - 4)) % 8) + np.zeros(37).tobytes()
+
+    def vector_bytes():
+        head = header(1)
+        return head + bytes((-(len(head) - 4)) % 8) + np.zeros(3).tobytes()
+
+    def cdr_stamp(data):
+        sec, nsec = struct.unpack_from("<iI", data, 4)
+        return sec * 10**9 + nsec
+
+    path = tmp_path / "late.mcap"
+    stamps = []
+    with BagWriter(path, {}, chunk_size=2048) as writer:
+        writer.add_topic("/imu", IMU)
+        writer.add_topic("/late", VEC)
+        for k in range(400):
+            stamp = 1_000_000 * (k + 1)
+            log = 10_000_000 * (k // 10 + 1)  # a 100 Hz clock: ten messages per log time
+            writer.write("/imu", imu_bytes(stamp), log, log)
+            stamps.append(stamp)
+            if k % 10 == 9:  # written late, with an earlier log time
+                writer.write("/late", vector_bytes(), log - 5_000_000, log)
+    with open_bag(path) as bag:
+        assert len(bag._mcaps[0].units) > 4
+        vectors = read_vectors(bag, "/imu")
+        assert vectors.stamps_ns.tolist() == stamps
+        streamed = [cdr_stamp(data) for topic, _type, data, _log in bag.messages() if topic == "/imu"]
+        assert streamed == stamps

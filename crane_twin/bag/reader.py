@@ -279,10 +279,13 @@ class BagReader:
                     continue
                 select = self._select(number, index, wanted)
                 for k in np.flatnonzero(select).tolist():
-                    heapq.heappush(heap, (int(index.log_time[k]), order, k, number, unit))
+                    # Ties in log time go by file order (file, offset, row), not by
+                    # the units' start times: a later chunk may start earlier (a
+                    # recorder that writes derived /tf with the joint states' times).
+                    heapq.heappush(heap, (int(index.log_time[k]), number, unit.offset, k, order, unit))
             if not heap:
                 break
-            log_ns, _order, k, number, unit = heapq.heappop(heap)
+            log_ns, number, _offset, k, _order, unit = heapq.heappop(heap)
             index = unit.index
             buffer = self._buffer(unit)
             start = int(index.data_offset[k])
@@ -293,12 +296,16 @@ class BagReader:
 
     def topic_arrays(self, topic: str
                      ) -> Iterator[tuple[np.ndarray, MessageIndexArrays, np.ndarray]]:
-        """Per unit holding ``topic``: (buffer as uint8 array, index, selected rows).
+        """Per unit holding ``topic``, in file order: (buffer as uint8 array, index, selected rows).
 
-        For vectorised decoding (:func:`crane_twin.bag.read_vectors`).
+        For vectorised decoding (:func:`crane_twin.bag.read_vectors`, which
+        sorts by log time stably: file order among equal times, as
+        :meth:`messages`; the units' start-time order would put a later chunk
+        that starts earlier first).
         """
         self.require_topic(topic)
-        for _start, (number, unit) in self._units({topic}):
+        units = sorted(self._units({topic}), key=lambda item: (item[1][0], item[1][1].offset))
+        for _start, (number, unit) in units:
             index = self._index(unit)
             if index is None:
                 continue
