@@ -4,7 +4,7 @@ import os
 import sys
 from pathlib import Path
 
-from crane_twin.cycle import RUN_DURATION_S
+from crane_twin.cli.sweep import add_run_arguments
 from crane_twin.errors import ConfigError
 
 EPILOG = """PATH: a numeric leaf of config/crane.yaml or one element of it (seat.support_damping[2]);
@@ -31,12 +31,7 @@ def add_arguments(parser):
     parser.add_argument("--seed", default="0", help="sampler seed (default 0)")
     parser.add_argument("--batch", default="4",
                         help="trials evaluated at once (default 4; fixed, so results do not depend on --jobs)")
-    runner = parser.add_mutually_exclusive_group()
-    runner.add_argument("--jobs", default=None, help="worker processes (default: one per core; 1 = in this process)")
-    runner.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask scheduler (tcp://host:8786)")
-    parser.add_argument("--duration", default=str(RUN_DURATION_S),
-                        help=f"simulated time per run [s] (default {RUN_DURATION_S:g}; indices at t = 13 s)")
-    parser.add_argument("--config", type=Path, default=None, help="base parameter file (default config/crane.yaml)")
+    add_run_arguments(parser)
     parser.add_argument("--no-plots", action="store_true", help="no convergence.png")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 

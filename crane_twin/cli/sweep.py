@@ -13,6 +13,17 @@ SPEC: 4e3,9e3,16e3 | 4e3:16e3:7 | 4e3:16e3:7:log | x0.5,x1,x2 | x0.5:x2:4
 (--design lhs also takes LOW:HIGH without a count). See docs/design.md."""
 
 
+def add_run_arguments(parser):
+    """Where and how long the design layer runs: --jobs | --dask, --duration, --config
+    (shared by sweep and optimize; checked by design.designs.check_option)."""
+    runner = parser.add_mutually_exclusive_group()
+    runner.add_argument("--jobs", default=None, help="worker processes (default: one per core; 1 = in this process)")
+    runner.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask scheduler (tcp://host:8786)")
+    parser.add_argument("--duration", default=str(RUN_DURATION_S),
+                        help=f"simulated time per run [s] (default {RUN_DURATION_S:g}; indices at t = 13 s)")
+    parser.add_argument("--config", type=Path, default=None, help="base parameter file (default config/crane.yaml)")
+
+
 def add_arguments(parser):
     parser.epilog = EPILOG
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
@@ -24,15 +35,10 @@ def add_arguments(parser):
     parser.add_argument("--design", default="grid", help="grid (every combination, default) or lhs (Latin hypercube)")
     parser.add_argument("--samples", default=None, help="points of --design lhs")
     parser.add_argument("--seed", default="0", help="seed of --design lhs (default 0)")
-    runner = parser.add_mutually_exclusive_group()
-    runner.add_argument("--jobs", default=None, help="worker processes (default: one per core; 1 = in this process)")
-    runner.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask scheduler (tcp://host:8786)")
-    parser.add_argument("--duration", default=str(RUN_DURATION_S),
-                        help=f"simulated time per run [s] (default {RUN_DURATION_S:g}; indices at t = 13 s)")
+    add_run_arguments(parser)
     parser.add_argument("--check-convergence", action="store_true",
                         help="repeat every run at half the step; mark rows whose indices move > 2 %%")
     parser.add_argument("--pareto", default=None, metavar="A,B", help="two objectives for a Pareto front (sv_rms,seat_travel_z)")
-    parser.add_argument("--config", type=Path, default=None, help="base parameter file (default config/crane.yaml)")
     parser.add_argument("--no-plots", action="store_true", help="sweep.md/html without figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
