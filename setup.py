@@ -40,6 +40,9 @@ setup(
         "zstandard",  # MCAP chunk compression, imported by crane_twin.bag
         "lz4",
         "numba>=0.59",
+        # numba.pycc links the ahead-of-time kernels through setuptools' distutils
+        # (crane_twin.model.aot); Python >= 3.12 venvs no longer bring setuptools.
+        "setuptools>=64",
         "matplotlib>=3.8",
         "tqdm>=4.60",  # crane-twin sweep's progress bar with the time left
     ],

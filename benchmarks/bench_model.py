@@ -3,7 +3,9 @@
 Prints, for the full 13 s cycle of D1-F2-d20-F at 10 kHz on one core:
 - first-run compile time of the numba kernel (fresh cache, in a subprocess),
 - the fast model's real-time factor (simulated s per wall s; setup and
-  equilibrium search excluded, decimation included), and the same per CPU
+  equilibrium search excluded, decimation included) with the ahead-of-time
+  kernels (crane_twin.model.kernels) and, as this run's baseline, with the
+  same code through numba's JIT, and the same per CPU
   second of this process (the machine is shared: CPU time does not count the
   time other processes hold the core),
 - the paper-form reference's real-time factor, measured on a short stretch
@@ -45,18 +47,24 @@ print(time.perf_counter() - t0)
 def compile_time():
     """Wall time of import + first Simulator + first step with an empty numba cache [s]."""
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, CRANE_TWIN_KERNELS="jit")
         out = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env, check=True,
                              capture_output=True, text=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def fast_rtf():
-    from crane_twin.model import load_parameters, simulate
+def fast_rtf(backend="aot"):
+    """Real-time factor and stats of the 13 s cycle, kernels ahead of time (the default) or through the JIT."""
+    import contextlib
+
+    from crane_twin.model import kernels, load_parameters, simulate
 
     params = load_parameters()
-    simulate(params, CASE, duration_s=0.01)  # load the compiled kernel from the cache
-    result = simulate(params, CASE, duration_s=CYCLE_S)
+    with kernels.forced_jit() if backend == "jit" else contextlib.nullcontext():
+        if kernels.backend() != backend:
+            return None, None
+        simulate(params, CASE, duration_s=0.01)  # load the compiled kernel
+        result = simulate(params, CASE, duration_s=CYCLE_S)
     return CYCLE_S / result.stats["wall_s"], result.stats
 
 
@@ -93,10 +101,19 @@ def main():
     print(f"crane model benchmark: {CASE}, {CYCLE_S:g} s cycle at 10 kHz, one core")
     if not args.no_compile:
         print(f"  first-run compile (fresh numba cache): {compile_time():8.1f} s")
-    rtf, stats = fast_rtf()
     steps = int(round(CYCLE_S * 1e4))
+    jit_rtf, jit_stats = fast_rtf("jit")
+    rtf, stats = fast_rtf("aot")
+    if rtf is None:
+        print("  (no ahead-of-time kernels: python -m crane_twin.model.precompile builds them; JIT figures only)")
+        rtf, stats = jit_rtf, jit_stats
+    else:
+        print(f"  JIT kernel:      real-time factor {jit_rtf:8.2f} wall, {jit_stats['real_time_factor_cpu']:.2f} CPU   "
+              f"(the same code through numba's JIT, this run's baseline)")
     print(f"  fast kernel:     real-time factor {rtf:8.2f} wall, {stats['real_time_factor_cpu']:.2f} CPU   "
           f"({stats['wall_s']:.2f} s wall, {stats['cpu_s']:.2f} s CPU, {stats['cpu_s'] / steps * 1e6:.1f} us CPU/step)")
+    if stats is not jit_stats:
+        print(f"  ahead of time / JIT (CPU): {stats['real_time_factor_cpu'] / jit_stats['real_time_factor_cpu']:.3f}x")
     ref_rtf, per_step = reference_rtf(args.reference_steps)
     print(f"  paper-form ref.: real-time factor {ref_rtf:8.5f} CPU  ({per_step * 1e3:.1f} ms CPU/step over {args.reference_steps} steps, "
           f"extrapolated: {CYCLE_S / ref_rtf / 3600:.1f} h for the cycle; friction not included)")

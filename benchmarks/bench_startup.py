@@ -11,11 +11,20 @@ Every figure is a fresh interpreter, timed from the parent's spawn
 - ``first block``: one 1 ms block through ``simulate``'s pieces (setpoint
   kernel, the RK4 kernel, the anti-alias designs and their kernel).
 
-Beside them, in the same run, baselines of the same kind: ``python -c pass``,
-``import numpy``, ``import numba``, and a process that loads one trivial cached
-``@njit`` function (numba's floor), plus the whole ``crane-twin simulate
---duration 0.01`` process. "cold" runs start with an empty per-user cache
-(the first process of a new parameter file or case), "warm" ones find it.
+Each phase is measured twice in the same run: with the ahead-of-time
+kernels (:mod:`crane_twin.model.kernels`, the default once the venv step
+built them) and, as the baseline, with ``CRANE_TWIN_KERNELS=jit`` (numba
+loading its on-disk cache, the product before them). Beside them, baselines
+of the same kind: ``python -c pass``, ``import numpy``, ``import numba``, and
+a process that loads one trivial cached ``@njit`` function (numba's floor),
+plus the whole ``crane-twin simulate --duration 0.01`` process.
+
+Three states of the per-user cache (:mod:`crane_twin.model.diskcache`):
+"warm" finds everything (a rerun); "new params" finds the anti-alias designs
+but not the equilibrium (the first process of a new parameter file or case:
+every variant of a design study); "empty" finds nothing (a new user: the
+designs need scipy.signal, ~0.8 s, once per user and scipy version; the
+venv step fills it).
 
     python benchmarks/bench_startup.py [--repeat 5]
 """
@@ -23,6 +32,7 @@ import argparse
 import json
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -52,8 +62,9 @@ block = sim.advance(pos, vel)
 Decimator(10, 24).process(np.concatenate([block.acceleration[l] for l in sim.locations] * 2, axis=1))
 Decimator(100, 99).process(np.zeros((10, 99)))
 mark("first block")
+from crane_twin.model import kernels
 print(json.dumps({"marks": marks, "scipy_signal": "scipy.signal" in sys.modules,
-                  "scipy": "scipy" in sys.modules}))
+                  "scipy": "scipy" in sys.modules, "backend": kernels.backend(), "numba": "numba" in sys.modules}))
 """
 
 TRIVIAL = "from numba import njit\n@njit(cache=True)\ndef f(x):\n    return x + 1\n"
@@ -86,6 +97,8 @@ def _phases(env):
     row["cpu before integrating"] = data["marks"][-1][2]
     row["process"] = end - start
     row["scipy.signal imported"] = data["scipy_signal"]
+    row["backend"] = data["backend"]
+    row["numba imported"] = data["numba"]
     return row
 
 
@@ -93,11 +106,19 @@ def _median(rows, key):
     return statistics.median(r[key] for r in rows)
 
 
+def _seed_designs(src: Path, dst: Path):
+    """A per-user cache holding only the anti-alias designs of ``src`` (not the equilibria)."""
+    dst.mkdir()
+    for f in src.glob("antialias-*.npy"):
+        shutil.copy(f, dst / f.name)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
-    env = dict(os.environ)
+    env = {k: v for k, v in os.environ.items() if k != "CRANE_TWIN_KERNELS"}
+    backends = {"aot": env, "jit": dict(env, CRANE_TWIN_KERNELS="jit")}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         (tmp / "triv").mkdir()
@@ -111,35 +132,50 @@ def main():
         }
         _spawn(baselines["one cached @njit function"], env, cwd=tmp / "triv")  # compile it into its cache
         cache = tmp / "cache"
-        warm_env = dict(env, CRANE_TWIN_CACHE_DIR=str(cache))
-        _phases(warm_env)  # fills the cache (and any stale numba cache)
+        for name, benv in backends.items():
+            _phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(cache)))  # fills the cache (and any stale numba cache)
         results = {name: [] for name in baselines}
         cpus = {name: [] for name in baselines}
-        cold, warm, whole = [], [], []
+        rows = {(b, state): [] for b in backends for state in ("empty", "new params", "warm")}
+        whole = {b: [] for b in backends}
         for k in range(args.repeat):
             for name, argv in baselines.items():
                 s, e, _, cpu = _spawn(argv, env, cwd=tmp / "triv")
                 results[name].append(e - s)
                 cpus[name].append(cpu)
-            cold.append(_phases(dict(env, CRANE_TWIN_CACHE_DIR=str(tmp / f"cold{k}"))))
-            warm.append(_phases(warm_env))
-            s, e, _, cpu = _spawn([py, "-c", "import sys; from crane_twin.cli import main; sys.exit(main())",
-                                   "simulate", "--duration", "0.01", "--quiet", "--out", str(tmp / "sim")], warm_env)
-            whole.append((e - s, cpu))
+            for b, benv in backends.items():
+                rows[b, "empty"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(tmp / f"empty-{b}{k}"))))
+                _seed_designs(cache, tmp / f"new-{b}{k}")
+                rows[b, "new params"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(tmp / f"new-{b}{k}"))))
+                warm_env = dict(benv, CRANE_TWIN_CACHE_DIR=str(cache))
+                rows[b, "warm"].append(_phases(warm_env))
+                s, e, _, cpu = _spawn([py, "-c", "import sys; from crane_twin.cli import main; sys.exit(main())",
+                                       "simulate", "--duration", "0.01", "--quiet", "--out", str(tmp / "sim")],
+                                      warm_env)
+                whole[b].append((e - s, cpu))
     print(f"start-up of a fresh process, median of {args.repeat} [s] (wall includes this machine's load; "
           f"CPU = user + system of the process)")
     for name, values in results.items():
         print(f"  baseline {name:30s} wall {statistics.median(values):6.3f} (min {min(values):.3f})  "
               f"CPU {statistics.median(cpus[name]):6.3f}")
+    for b in backends:
+        used = {r["backend"] for state in ("empty", "new params", "warm") for r in rows[b, state]}
+        numba = any(r["numba imported"] for state in ("empty", "new params", "warm") for r in rows[b, state])
+        print(f"  kernels {b}: backend used {'/'.join(sorted(used))}, numba imported: {numba}")
     keys = ["imports", "parameters", "simulator", "first block", "before integrating", "cpu before integrating"]
-    print(f"  {'crane-twin simulate phase':39s} {'cold':>6s} {'warm':>7s}")
+    head = "".join(f" {b + ' ' + state:>15s}" for b in backends for state in ("empty", "new params", "warm"))
+    print(f"  {'crane-twin simulate phase':26s}{head}")
     for key in keys:
-        print(f"  {key:39s} {_median(cold, key):6.3f}  {_median(warm, key):6.3f}")
-    print(f"  scipy.signal imported before integrating: cold {cold[0]['scipy.signal imported']}, "
-          f"warm {warm[0]['scipy.signal imported']}")
-    print(f"  whole `crane-twin simulate --duration 0.01` process (warm): wall "
-          f"{statistics.median(w for w, _ in whole):.3f} (min {min(w for w, _ in whole):.3f})  "
-          f"CPU {statistics.median(c for _, c in whole):.3f}")
+        cells = "".join(f" {_median(rows[b, state], key):15.3f}" for b in backends
+                        for state in ("empty", "new params", "warm"))
+        print(f"  {key:26s}{cells}")
+    for state in ("empty", "new params", "warm"):
+        a, j = (_median(rows[b, state], "before integrating") for b in ("aot", "jit"))
+        print(f"  before integrating, {state:10s}: aot {a:.3f} s, jit {j:.3f} s, ratio jit/aot {j / a:.2f}x")
+    for b in backends:
+        print(f"  whole `crane-twin simulate --duration 0.01` process ({b}, warm): wall "
+              f"{statistics.median(w for w, _ in whole[b]):.3f} (min {min(w for w, _ in whole[b]):.3f})  "
+              f"CPU {statistics.median(c for _, c in whole[b]):.3f}")
 
 
 if __name__ == "__main__":

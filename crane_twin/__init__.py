@@ -9,9 +9,18 @@ Layers (numerics never import rclpy):
 ``crane_twin.nodes``    thin rclpy nodes
 ``crane_twin.cli``      the ``crane-twin`` command
 """
-from importlib.metadata import PackageNotFoundError, version as _version
 
-try:
-    __version__ = _version("crane_twin")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+
+def __getattr__(name):
+    # Looked up on first use: importlib.metadata costs ~40 ms, an eighth of a
+    # ``crane-twin simulate`` process's start-up, which seldom needs it.
+    if name != "__version__":
+        raise AttributeError(f"module 'crane_twin' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        value = version("crane_twin")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        value = "0.0.0+unknown"
+    globals()["__version__"] = value
+    return value

@@ -39,14 +39,14 @@ def test_fresh_cache_is_silent_and_a_stale_one_is_announced(tmp_path, monkeypatc
     assert P.announce_compile(out, pkg) and out.getvalue() == P.MESSAGE + "\n"
     # a cleared cache
     shutil.rmtree(pkg / "__pycache__")
-    assert "setpoints.py:_evaluate_knots" in P.stale_kernels(pkg)
+    assert "_setpoints_kernel.py:evaluate_knots" in P.stale_kernels(pkg)
     # NUMBA_CACHE_DIR: a folder named after the source folder and the SHA-1 of its path
     folder = os.path.abspath(pkg)
     user = tmp_path / "numba_cache" / f"crane_twin_{hashlib.sha1(folder.encode()).hexdigest()}"
     user.mkdir(parents=True)
-    (user / f"setpoints._evaluate_knots-63.{TAG}.nbi").write_bytes(b"")
+    (user / f"_setpoints_kernel.evaluate_knots-63.{TAG}.nbi").write_bytes(b"")
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
-    assert "setpoints.py:_evaluate_knots" not in P.stale_kernels(pkg)
+    assert "_setpoints_kernel.py:evaluate_knots" not in P.stale_kernels(pkg)
 
 
 def test_warm_up_leaves_every_entry_point_cached():

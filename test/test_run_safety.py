@@ -146,9 +146,11 @@ def test_two_runs_on_one_domain_give_one_clean_bag_and_one_refusal(tmp_path):
             assert "in use by another crane-twin run" in err, err[-3000:]
             # From its first node's first log line (on a loaded machine a node takes tens of
             # seconds to import rclpy and build itself) to the end of the refused run.
+            # No stamped line at all: a node saw the conflict before any other got as far as logging
+            # (a node starts in ~0.5 s without numba), so the refusal came within the start-up itself.
             logs = (tmp_path / f"run{i}" / "logs").glob("*.log")
-            first = min(float(m) for log in logs for m in re.findall(r"^\[\w+\] \[(\d+\.\d+)\]",
-                                                                     log.read_text(), re.M))
+            first = min((float(m) for log in logs for m in re.findall(r"^\[\w+\] \[(\d+\.\d+)\]",
+                                                                      log.read_text(), re.M)), default=ended[i])
             assert ended[i] - first < 15.0, (ended[i] - first, err[-2000:])
             continue
         reader = open_bag(tmp_path / f"run{i}" / "run.mcap")

@@ -9,7 +9,7 @@ import argparse
 import importlib
 import sys
 
-from crane_twin import __version__
+import crane_twin
 from crane_twin.errors import CraneTwinError
 
 # subcommand name -> (module, one-line help)
@@ -26,13 +26,21 @@ SUBCOMMANDS = {
 }
 
 
+class _Version(argparse.Action):
+    """argparse's ``version`` action, with the version looked up only when asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"crane_twin {crane_twin.__version__}")
+        parser.exit()
+
+
 def build_parser(argv):
     chosen = next((arg for arg in argv if not arg.startswith("-")), None)
     parser = argparse.ArgumentParser(
         prog="crane-twin",
         description="Forest crane digital twin and operator vibration comfort.",
     )
-    parser.add_argument("--version", action="version", version=f"crane_twin {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         sub = subparsers.add_parser(name, help=help_text, description=help_text)

@@ -167,7 +167,7 @@ def comfort_report(result, end_s: float = CYCLE_END_S) -> dict:
 
 def _seat_deflections(params, case, q):
     """Spring deflections (n, 4 mounts, 3) [m] of the seat supports, column-frame axes."""
-    from crane_twin.model import _kernel as K
+    from crane_twin.model import kernels as K
     from crane_twin.model.arrays import build_arrays
 
     arrays = build_arrays(params, case)

@@ -4,7 +4,10 @@ numba compiles the model's kernels on first use (25-70 s on two busy cores)
 and keeps them in its on-disk cache (``__pycache__/*.nbi`` index + ``*.nbc``
 data beside each source file). ``python -m crane_twin.model.precompile``
 (the Makefile's venv step) fills that cache by running each entry point
-once, so the first ``make run`` starts at once.
+once, so the first ``make run`` starts at once, and then builds the
+ahead-of-time module (:mod:`crane_twin.model.aot`, ~1 min) that lets a
+fresh process skip numba altogether (:mod:`crane_twin.model.kernels`).
+``--jit-only`` stops after the first part.
 
 :func:`announce_compile` lets a command that is about to start the model
 print one line instead of staying silent while a compile happens anyway (a
@@ -22,17 +25,15 @@ import sys
 import time
 from pathlib import Path
 
+from crane_twin.model import kernels
+
 __all__ = ["ENTRY_POINTS", "stale_kernels", "announce_compile", "warm_up", "main"]
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 #: Source file (relative to the package) -> the njit functions Python calls on a run's path
 #: (the others are compiled into these).
-ENTRY_POINTS = {
-    "model/_kernel.py": ("frames", "make_work", "dynamics", "evaluate_state", "advance_block", "energy",
-                         "_kinematics_and_bias"),
-    "model/decimation.py": ("_sos_decimate",),
-    "setpoints.py": ("_evaluate_knots",),
-}
+ENTRY_POINTS = {str(kernels.source_path(module).relative_to(_PACKAGE)): names
+                for module, names in kernels.SOURCES.items()}
 MESSAGE = "compiling the model kernel (first use, ~30 s) ..."
 
 
@@ -73,8 +74,10 @@ def stale_kernels(package: Path = _PACKAGE) -> list[str]:
 
 
 def announce_compile(stream=None, package: Path = _PACKAGE) -> bool:
-    """Print :data:`MESSAGE` on ``stream`` (default stderr) if a kernel will compile; True if it did."""
-    if not stale_kernels(package):
+    """Print :data:`MESSAGE` on ``stream`` (default stderr) if a kernel will compile; True if it did.
+
+    Nothing compiles when the ahead-of-time module is there (``package`` being this one)."""
+    if (package == _PACKAGE and kernels.backend() == "aot") or not stale_kernels(package):
         return False
     stream = sys.stderr if stream is None else stream
     print(MESSAGE, file=stream, flush=True)
@@ -82,28 +85,38 @@ def announce_compile(stream=None, package: Path = _PACKAGE) -> bool:
 
 
 def warm_up() -> float:
-    """Run every entry point once (loads or compiles and caches them); returns the wall time [s]."""
-    from crane_twin.cases import DEFAULT_CASE
-    import numpy as np
-
-    from crane_twin.model.decimation import Decimator
-    from crane_twin.model.parameters import load_parameters
-    from crane_twin.model.simulator import Simulator, simulate
+    """Run every entry point once through the JIT (loads or compiles and caches them); returns the wall time [s]."""
+    from crane_twin.model import aot
 
     start = time.perf_counter()
-    params = load_parameters()
-    simulate(params, DEFAULT_CASE, duration_s=0.02)  # equilibrium, stepping, decimators, setpoints
-    # The simulator node's short blocks give one output sample at a time, a (1, n) array that numba
-    # types as C-ordered where simulate's (m, n) blocks are Fortran-ordered: a second signature.
-    for rows in (10, 100):
-        Decimator(10, 3).process(np.zeros((rows, 3)))
-    sim = Simulator(params, DEFAULT_CASE)
-    sim.mass_matrix()
-    sim.energy()
+    with kernels.forced_jit():
+        aot.exercise()
     return time.perf_counter() - start
 
 
+def build_ahead_of_time() -> int:
+    """Build the ahead-of-time module unless a fresh one is there; one line on stderr either way. Always 0:
+    without it the JIT runs (the same results, ~0.8 s more start-up per process)."""
+    from crane_twin.model import aot
+
+    if kernels.backend() == "aot":
+        print(f"ahead-of-time kernels ready (cached, {kernels.module_paths()[0].name})", file=sys.stderr)
+        return 0
+    print("building the ahead-of-time kernels (~1 min) ...", file=sys.stderr, flush=True)
+    start = time.perf_counter()
+    try:
+        path = aot.build()
+    except RuntimeError as exc:
+        print(f"no ahead-of-time kernels: {exc}; runs use numba's JIT cache (~0.8 s more start-up)",
+              file=sys.stderr)
+        return 0
+    kernels.reset()
+    print(f"ahead-of-time kernels ready (built in {time.perf_counter() - start:.0f} s, {path})", file=sys.stderr)
+    return 0
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     stale = stale_kernels()
     if stale:
         print(MESSAGE, file=sys.stderr, flush=True)
@@ -111,9 +124,11 @@ def main(argv=None) -> int:
     left = stale_kernels()
     if left:  # the cache could not be written (read-only install): a warning, not a broken set-up
         print(f"numba did not cache {', '.join(left)}; each run compiles them (~30 s)", file=sys.stderr)
+    else:
+        print(f"model kernel ready ({'compiled' if stale else 'cached'}, {wall:.1f} s)", file=sys.stderr)
+    if "--jit-only" in argv:
         return 0
-    print(f"model kernel ready ({'compiled' if stale else 'cached'}, {wall:.1f} s)", file=sys.stderr)
-    return 0
+    return build_ahead_of_time()
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import numpy as np
 from crane_twin.cases import parse_case
 from crane_twin.cycle import DRIVE_NAMES, RUN_DURATION_S, operating_cycle
 from crane_twin.errors import ConfigError, SimulationDiverged
-from crane_twin.model import _kernel as K
+from crane_twin.model import kernels as K
 from crane_twin.model.arrays import DRIVEN_JOINTS, LOCATIONS, build_arrays
 from crane_twin.model.decimation import Decimator
 
@@ -186,13 +186,12 @@ def static_equilibrium(arrays, hold, tol=1e-11, max_iter=60):
 
 @functools.lru_cache(maxsize=1)
 def _code_fingerprint():
-    """What the equilibrium's bits depend on besides its inputs: the kernel's and
-    this module's source, and the numpy and numba versions."""
-    from importlib.metadata import version
+    """What the equilibrium's bits depend on besides its inputs: the kernels' machine code
+    (:func:`kernels.identity`) and source, this module's source and numpy's version."""
     from pathlib import Path
 
     here = Path(__file__).resolve().parent
-    return (version("numpy"), version("numba"), (here / "_kernel.py").read_bytes(), Path(__file__).read_bytes())
+    return (np.__version__, K.identity(), (here / "_kernel.py").read_bytes(), Path(__file__).read_bytes())
 
 
 def cached_static_equilibrium(arrays, hold):

@@ -1,0 +1,151 @@
+"""Build the compiled kernels module that :mod:`crane_twin.model.kernels` loads.
+
+numba's ahead-of-time compiler (``numba.pycc``) turns the ``@njit``
+functions of :data:`kernels.SOURCES` into one CPython extension module that
+needs only numpy at run time. It takes explicit signatures; they are the
+ones a run really calls, read from the JIT dispatchers after
+:func:`exercise` has run every kernel the way the product does (the
+simulator, the ROS node's short blocks, the equilibrium solve, the
+decimators' two output layouts). The module is compiled for this CPU
+(``target_cpu = host``, as the JIT does), which is what makes its results
+bit for bit the JIT's.
+
+pycc links with the platform's C compiler through setuptools; where that is
+missing the build fails with one line and the JIT stays in use. numba
+marks pycc as deprecated (its replacement is not released); the kernels
+keep running through the JIT on a numba without it.
+
+The module and its manifest are written under temporary names and moved
+into place, manifest first, so a reader finds either nothing or both whole.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from crane_twin.model import kernels
+
+__all__ = ["exercise", "numba_type_key", "build"]
+
+
+def exercise():
+    """Call every kernel as a run does, so that the JIT dispatchers hold the signatures to export."""
+    import numpy as np
+
+    from crane_twin.cases import DEFAULT_CASE
+    from crane_twin.model.decimation import Decimator
+    from crane_twin.model.parameters import load_parameters
+    from crane_twin.model.simulator import Simulator, simulate, static_equilibrium
+
+    params = load_parameters()
+    simulate(params, DEFAULT_CASE, duration_s=0.02)  # stepping, decimators, setpoints
+    sim = Simulator(params, DEFAULT_CASE)
+    # frames, dynamics, make_work: the Newton solve, which a run finds in the per-user cache
+    static_equilibrium(sim.arrays, sim.trajectory.positions[0], max_iter=1)
+    # The node's one-sample blocks: (1, n) outputs that numba types as C-ordered.
+    for rows in (10, 100):
+        Decimator(10, 3).process(np.zeros((rows, 3)))
+    sim.mass_matrix()
+    sim.energy()
+
+
+def numba_type_key(t):
+    """:func:`kernels.type_key` of a value whose numba type is ``t``."""
+    from numba import types
+    from numba.np import numpy_support
+
+    if isinstance(t, types.Array):
+        return (f"{numpy_support.as_dtype(t.dtype).str}{t.ndim}{t.layout}{'r' if not t.mutable else 'w'}"
+                f"{'' if t.aligned else 'u'}")
+    if isinstance(t, types.BaseTuple):
+        return tuple(numba_type_key(e) for e in t.types)
+    return str(t)
+
+
+def _signatures():
+    """[(kernel, export name, numba signature)] of every signature the JIT compiled."""
+    out = []
+    for module, names in kernels.SOURCES.items():
+        mod = importlib.import_module(module)
+        for name in names:
+            for k, sig in enumerate(getattr(mod, name).nopython_signatures):
+                out.append((name, f"{name.lstrip('_')}__{k}", sig))
+    return out
+
+
+def build(dest: Path | None = None) -> Path:
+    """Compile the kernels module for this machine; returns its path.
+
+    Parameters
+    ----------
+    dest : Path, optional
+        Folder to write to; default the first of :func:`kernels.module_paths`
+        whose folder can be written.
+
+    Raises
+    ------
+    RuntimeError
+        With one line saying why (no C compiler, no pycc, no folder to write).
+    """
+    try:
+        from numba import types  # noqa: F401
+        from numba.pycc import CC
+    except ImportError as exc:  # a numba without pycc
+        raise RuntimeError(f"numba's ahead-of-time compiler is not available ({exc})") from None
+    with kernels.forced_jit():  # the signatures are the JIT dispatchers'
+        exercise()
+    signatures = _signatures()
+    target = _destination(dest)
+    stem = target.name.split(".")[0]
+    with tempfile.TemporaryDirectory(prefix="crane_kernels_") as tmp:
+        cc = CC(stem, source_module=kernels.__name__)
+        cc.output_dir = tmp
+        cc.target_cpu = "host"
+        for name, export, sig in signatures:
+            cc.export(export, sig)(kernels.jit_function(name).py_func)
+        try:
+            cc.compile()
+        except Exception as exc:  # distutils/setuptools errors: no compiler, failed link
+            raise RuntimeError(f"compiling the kernels module failed: {type(exc).__name__}: "
+                               f"{str(exc).splitlines()[0] if str(exc) else ''}") from None
+        built = Path(tmp) / cc.output_file
+        import numba
+
+        manifest = {
+            "fingerprint": kernels.fingerprint(), "format": kernels.FORMAT, "numba": numba.__version__,
+            "sha256": hashlib.sha256(built.read_bytes()).hexdigest(),
+            "exports": [{"kernel": name, "export": export, "key": [numba_type_key(a) for a in sig.args], "signature": str(sig)}
+                        for name, export, sig in signatures],
+        }
+        target.parent.mkdir(parents=True, exist_ok=True)
+        manifest_path = target.with_name(stem + ".json")
+        for src, dst, data in ((None, manifest_path, json.dumps(manifest, indent=1)), (built, target, None)):
+            part = dst.with_name(f".{dst.name}.{os.getpid()}.part")
+            if data is not None:
+                part.write_text(data)
+            else:
+                shutil.copyfile(src, part)
+                os.chmod(part, 0o755)
+            os.replace(part, dst)
+    return target
+
+
+def _destination(dest):
+    if dest is not None:
+        return Path(dest) / kernels.module_paths()[0].name
+    for path in kernels.module_paths():
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            probe = path.parent / f".probe.{os.getpid()}"
+            probe.write_bytes(b"")
+            probe.unlink()
+            return path
+        except OSError:
+            continue
+    raise RuntimeError("no folder to write the kernels module to (the package's __pycache__ and the "
+                       "per-user cache are read-only; CRANE_TWIN_CACHE_DIR names another)")

@@ -1,0 +1,243 @@
+"""The model's compiled kernels: machine code built ahead of time, numba's JIT otherwise.
+
+Every numba kernel a run calls is reached through this module
+(``kernels.advance_block(...)``, ``kernels.sos_decimate(...)``, ...). Their
+source of truth is the ``@njit`` code in :data:`SOURCES`; how they are run:
+
+- **ahead of time** (the default once ``python -m crane_twin.model.precompile``
+  has run, as the Makefile's venv step does): the same functions, compiled
+  by numba's AOT compiler (:mod:`crane_twin.model.aot`) into one extension
+  module for the signatures a run uses. Loading it takes about a millisecond
+  and imports no numba, where numba's import and cache load cost ~0.8 s of
+  every fresh process (``benchmarks/bench_startup.py``). Its results are bit
+  for bit those of the JIT (test/test_model_kernels.py).
+- **JIT**: numba compiles on first use and caches on disk. Used when no
+  module matches (a new checkout, an edited kernel, another CPU or numpy, a
+  machine without a C compiler), for an argument layout the module was not
+  built for, and always when ``CRANE_TWIN_KERNELS=jit``.
+
+A module is only used if its bytes are those its manifest names (SHA-256)
+and its name carries the fingerprint of this very build (:func:`fingerprint`: the kernels' sources, numpy's version, the
+Python ABI and the CPU's identity), so an edited kernel can never run stale
+machine code; the JIT takes over until the next precompile. The module's
+manifest lists the exact numba type of every argument of every exported
+signature; a call whose arguments do not match one of them (dtype, number
+of dimensions, memory layout, writeability) goes to the JIT instead, which
+is what keeps machine code built for C-ordered arrays from reading a
+Fortran-ordered one.
+"""
+from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import importlib
+import importlib.machinery
+import importlib.util
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SOURCES", "backend", "identity", "fingerprint", "module_paths", "type_key", "jit_function", "reset", "forced_jit", "jit_calls"]
+
+#: Module -> the kernels Python calls (the other njit functions are compiled into these).
+SOURCES = {
+    "crane_twin.model._kernel": ("frames", "make_work", "dynamics", "evaluate_state", "advance_block", "energy",
+                                 "_kinematics_and_bias"),
+    "crane_twin.model._decimate_kernel": ("sos_decimate",),
+    "crane_twin._setpoints_kernel": ("evaluate_knots",),
+}
+#: Bump when the module's layout or manifest changes meaning.
+FORMAT = 1
+#: The extension module's name stem; the fingerprint follows it.
+STEM = "crane_kernels_"
+_PACKAGE = Path(__file__).resolve().parents[1]
+_OWNER = {name: module for module, names in SOURCES.items() for name in names}
+
+
+def source_path(module: str) -> Path:
+    """The source file of a kernel module (without importing it)."""
+    return _PACKAGE.joinpath(*module.split(".")[1:]).with_suffix(".py")
+
+
+def _cpu_identity() -> str:
+    """The CPU's model and feature flags (Linux), else the machine name: machine code is built for this CPU."""
+    try:
+        with open("/proc/cpuinfo", "rb") as f:
+            text = f.read(1 << 16).decode("ascii", "replace")
+    except OSError:
+        return platform.machine()
+    lines = [ln for ln in text.splitlines() if ln.startswith(("model name", "flags", "vendor_id"))]
+    return platform.machine() + "\n" + "\n".join(dict.fromkeys(lines))
+
+
+@functools.lru_cache(maxsize=1)
+def fingerprint() -> str:
+    """What a compiled module must have been built from to be used here (16 hex digits)."""
+    h = hashlib.sha256(f"crane_twin kernels {FORMAT}\0{np.__version__}\0{sys.implementation.cache_tag}\0".encode())
+    h.update(_cpu_identity().encode())
+    for module in SOURCES:
+        h.update(b"\0" + source_path(module).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def module_paths() -> list[Path]:
+    """Where a compiled module may be, first found wins: beside the sources (in ``__pycache__``, like numba's
+    cache) and, when that folder cannot be written, the per-user cache (:func:`diskcache.cache_dir`)."""
+    from crane_twin.model import diskcache
+
+    name = STEM + fingerprint() + importlib.machinery.EXTENSION_SUFFIXES[0]
+    paths = [Path(__file__).resolve().parent / "__pycache__" / name]
+    folder = diskcache.cache_dir()
+    if folder is not None:
+        paths.append(folder / "kernels" / name)
+    return paths
+
+
+def type_key(value):
+    """The numba type of ``value`` as the manifest writes it (:func:`crane_twin.model.aot.numba_type_key`).
+
+    Arrays: dtype, dimensions, numba's layout (C before F, else A), ``w`` or
+    ``r`` (read-only) and ``u`` if unaligned; tuples element by element;
+    Python and numpy scalars by numba's name. Anything else gets its class
+    name, which no signature has, so the call goes to the JIT.
+    """
+    kind = type(value)
+    if kind is np.ndarray:
+        flags = value.flags
+        layout = "C" if flags.c_contiguous else ("F" if flags.f_contiguous else "A")
+        return f"{value.dtype.str}{value.ndim}{layout}{'w' if flags.writeable else 'r'}{'' if flags.aligned else 'u'}"
+    if kind is tuple:
+        return tuple(map(type_key, value))
+    if kind is float:
+        return "float64"
+    if kind is bool:
+        return "bool"
+    if kind is int:
+        return "int64" if -(1 << 63) <= value < (1 << 63) else "int"
+    if isinstance(value, np.generic):
+        return value.dtype.name
+    return kind.__name__
+
+
+def _as_key(data):
+    """A manifest's JSON key (lists) back to :func:`type_key`'s form (tuples)."""
+    return tuple(_as_key(v) for v in data) if isinstance(data, list) else data
+
+
+def jit_function(name: str):
+    """The numba dispatcher of kernel ``name`` (imports numba; compiles or loads its cache on first call)."""
+    return getattr(importlib.import_module(_OWNER[name]), name)
+
+
+@functools.lru_cache(maxsize=1)
+def _compiled():
+    """(module, manifest) of the compiled kernels usable here, or None."""
+    if os.environ.get("CRANE_TWIN_KERNELS", "").lower() == "jit":
+        return None
+    for path in module_paths():
+        manifest_path = path.with_name(path.name.split(".")[0] + ".json")
+        try:
+            manifest = json.loads(manifest_path.read_text())
+            if manifest.get("fingerprint") != fingerprint() or not path.is_file():
+                continue
+            # A truncated or damaged shared object can crash the loader itself (SIGBUS), so the bytes are
+            # checked against the manifest first (~2 ms for the 1 MB module).
+            if hashlib.sha256(path.read_bytes()).hexdigest() != manifest.get("sha256"):
+                continue
+            spec = importlib.util.spec_from_file_location(path.name.split(".")[0], path)
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+        except (OSError, ValueError, ImportError):  # unreadable, damaged, half written: the JIT runs instead
+            continue
+        return module, manifest
+    return None
+
+
+class _Kernel:
+    """One kernel: the compiled signature matching the arguments' types, else the JIT."""
+
+    __slots__ = ("name", "_table", "_jit", "jit_calls")
+
+    def __init__(self, name, table):
+        self.name = name
+        self._table = table
+        self._jit = None
+        self.jit_calls = 0  # calls whose argument types no compiled signature has
+
+    def __call__(self, *args):
+        fn = self._table.get(tuple(map(type_key, args)))
+        if fn is None:
+            if self._jit is None:
+                self._jit = jit_function(self.name)
+            self.jit_calls += 1
+            fn = self._jit
+        return fn(*args)
+
+    def __repr__(self):
+        return f"<crane_twin kernel {self.name}: {len(self._table)} compiled signature(s)>"
+
+
+@functools.lru_cache(maxsize=None)
+def _kernel(name):
+    compiled = _compiled()
+    if compiled is None:
+        return jit_function(name)
+    module, manifest = compiled
+    table = {_as_key(entry["key"]): getattr(module, entry["export"])
+             for entry in manifest["exports"] if entry["kernel"] == name}
+    return _Kernel(name, table)
+
+
+def reset():
+    """Forget the loaded module and resolved kernels (after ``CRANE_TWIN_KERNELS`` or a build changed them)."""
+    _compiled.cache_clear()
+    _kernel.cache_clear()
+
+
+@contextlib.contextmanager
+def forced_jit():
+    """Within the block every kernel runs through the JIT (as with ``CRANE_TWIN_KERNELS=jit``)."""
+    saved = os.environ.get("CRANE_TWIN_KERNELS")
+    os.environ["CRANE_TWIN_KERNELS"] = "jit"
+    reset()
+    try:
+        yield
+    finally:
+        if saved is None:
+            del os.environ["CRANE_TWIN_KERNELS"]
+        else:
+            os.environ["CRANE_TWIN_KERNELS"] = saved
+        reset()
+
+
+def jit_calls() -> dict:
+    """Kernel -> calls that went to the JIT although the compiled module is loaded (argument types it lacks)."""
+    return {name: k.jit_calls for name in _OWNER if isinstance(k := _kernel(name), _Kernel) and k.jit_calls}
+
+
+def backend() -> str:
+    """``"aot"`` when the compiled module is used, else ``"jit"``."""
+    return "jit" if _compiled() is None else "aot"
+
+
+def identity() -> str:
+    """What the kernels' machine code comes from, for cache keys of their results:
+    the backend, numba's version and (ahead of time) the module's fingerprint."""
+    compiled = _compiled()
+    if compiled is None:
+        import numba
+
+        return f"jit numba {numba.__version__}"
+    return f"aot numba {compiled[1].get('numba', '?')} {fingerprint()}"
+
+
+def __getattr__(name):
+    if name not in _OWNER:
+        raise AttributeError(f"module 'crane_twin.model.kernels' has no kernel {name!r} "
+                             f"(kernels: {', '.join(sorted(_OWNER))})")
+    return _kernel(name)
