@@ -96,20 +96,27 @@ def reference_rtf(steps):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reference-steps", type=int, default=20, help="RK4 steps of the reference to time (default 20)")
+    parser.add_argument("--rounds", type=int, default=2, help="alternating rounds of JIT and ahead-of-time runs")
     parser.add_argument("--no-compile", action="store_true", help="skip the fresh-cache compile measurement")
     args = parser.parse_args()
     print(f"crane model benchmark: {CASE}, {CYCLE_S:g} s cycle at 10 kHz, one core")
     if not args.no_compile:
         print(f"  first-run compile (fresh numba cache): {compile_time():8.1f} s")
     steps = int(round(CYCLE_S * 1e4))
-    jit_rtf, jit_stats = fast_rtf("jit")
-    rtf, stats = fast_rtf("aot")
+    # Alternating rounds, best of each (the host's speed drifts within a run too).
+    runs = {"jit": [], "aot": []}
+    for _ in range(args.rounds):
+        for backend in runs:
+            runs[backend].append(fast_rtf(backend))
+    best = {b: max(r, key=lambda x: -1 if x[0] is None else x[0]) for b, r in runs.items()}
+    jit_rtf, jit_stats = best["jit"]
+    rtf, stats = best["aot"]
     if rtf is None:
         print("  (no ahead-of-time kernels: python -m crane_twin.model.precompile builds them; JIT figures only)")
         rtf, stats = jit_rtf, jit_stats
     else:
         print(f"  JIT kernel:      real-time factor {jit_rtf:8.2f} wall, {jit_stats['real_time_factor_cpu']:.2f} CPU   "
-              f"(the same code through numba's JIT, this run's baseline)")
+              f"(the same code through numba's JIT, this run's baseline; best of {args.rounds})")
     print(f"  fast kernel:     real-time factor {rtf:8.2f} wall, {stats['real_time_factor_cpu']:.2f} CPU   "
           f"({stats['wall_s']:.2f} s wall, {stats['cpu_s']:.2f} s CPU, {stats['cpu_s'] / steps * 1e6:.1f} us CPU/step)")
     if stats is not jit_stats:

@@ -176,3 +176,18 @@ def test_no_compile_is_announced_when_the_module_is_there(compiled):
 
     stream = io.StringIO()
     assert not precompile.announce_compile(stream) and stream.getvalue() == ""
+
+
+def test_a_machine_without_a_c_compiler_gets_one_line_and_the_jit(tmp_path):
+    # CC names the compiler distutils uses; pycc refuses before compiling anything, so this is quick
+    env = dict(os.environ, CC=str(tmp_path / "no-such-cc"), CRANE_TWIN_KERNELS="jit",
+               CRANE_TWIN_CACHE_DIR=str(tmp_path / "cache"))
+    before = sorted(p.name for p in kernels.module_paths()[0].parent.iterdir())
+    out = subprocess.run([sys.executable, "-m", "crane_twin.model.precompile"], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert out.returncode == 0, out.stderr
+    lines = [ln for ln in out.stderr.splitlines() if "ahead-of-time" in ln]
+    assert lines[-1].startswith("no ahead-of-time kernels: compiling the kernels module failed (RuntimeError: "), \
+        out.stderr
+    assert "Traceback" not in out.stderr and lines[-1].endswith("(~0.8 s more start-up)")
+    assert sorted(p.name for p in kernels.module_paths()[0].parent.iterdir()) == before

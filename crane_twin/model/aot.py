@@ -103,16 +103,17 @@ def build(dest: Path | None = None) -> Path:
     target = _destination(dest)
     stem = target.name.split(".")[0]
     with tempfile.TemporaryDirectory(prefix="crane_kernels_") as tmp:
-        cc = CC(stem, source_module=kernels.__name__)
-        cc.output_dir = tmp
-        cc.target_cpu = "host"
-        for name, export, sig in signatures:
-            cc.export(export, sig)(kernels.jit_function(name).py_func)
         try:
+            # CC() itself refuses when no C compiler works (a RuntimeError of several lines)
+            cc = CC(stem, source_module=kernels.__name__)
+            cc.output_dir = tmp
+            cc.target_cpu = "host"
+            for name, export, sig in signatures:
+                cc.export(export, sig)(kernels.jit_function(name).py_func)
             cc.compile()
-        except Exception as exc:  # distutils/setuptools errors: no compiler, failed link
-            raise RuntimeError(f"compiling the kernels module failed: {type(exc).__name__}: "
-                               f"{str(exc).splitlines()[0] if str(exc) else ''}") from None
+        except Exception as exc:  # distutils/setuptools errors: no compiler, no headers, failed link
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+            raise RuntimeError(f"compiling the kernels module failed ({type(exc).__name__}: {first})") from None
         built = Path(tmp) / cc.output_file
         import numba
 
