@@ -123,9 +123,9 @@ def test_another_source_is_another_fingerprint(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("damage", ["truncated", "one byte flipped", "manifest of another build", "not json",
-                                    "no module"])
+                                    "no module", "null", "a list", "no exports", "an export the module lacks"])
 def test_a_damaged_or_foreign_module_is_not_used(compiled, tmp_path, monkeypatch, damage):
-    module, manifest = compiled
+    module, manifest, _ = compiled
     path = tmp_path / kernels.module_paths()[0].name
     manifest_path = path.with_name(path.name.split(".")[0] + ".json")
     good = dict(manifest)
@@ -143,8 +143,15 @@ def test_a_damaged_or_foreign_module_is_not_used(compiled, tmp_path, monkeypatch
     elif damage == "not json":
         path.write_bytes(open(module.__file__, "rb").read())
         manifest_path.write_bytes(b"\xff{" * 100)
-    else:
+    elif damage == "no module":
         manifest_path.write_text(json.dumps(good))
+    else:  # valid JSON of the wrong shape, beside the right module
+        path.write_bytes(open(module.__file__, "rb").read())
+        exports = [dict(e) for e in good["exports"]]
+        exports[0]["export"] = "no_such_export"
+        manifest_path.write_text({"null": "null", "a list": "[]",
+                                  "no exports": json.dumps({k: v for k, v in good.items() if k != "exports"}),
+                                  "an export the module lacks": json.dumps(dict(good, exports=exports))}[damage])
     monkeypatch.setattr(kernels, "module_paths", lambda: [path])
     kernels.reset()
     try:
@@ -191,3 +198,57 @@ def test_a_machine_without_a_c_compiler_gets_one_line_and_the_jit(tmp_path):
         out.stderr
     assert "Traceback" not in out.stderr and lines[-1].endswith("(~0.8 s more start-up)")
     assert sorted(p.name for p in kernels.module_paths()[0].parent.iterdir()) == before
+
+
+def test_a_zero_divisor_gives_what_the_jit_gives(compiled):
+    # pycc's default flags use Python's error model (ZeroDivisionError); the kernels are written for
+    # numpy's (inf/nan), which the build restores. A zero Stribeck velocity divides by zero in the
+    # friction law; parameter validation forbids it, so it is built here by hand.
+    from crane_twin.model.simulator import Simulator, _initial_guess
+
+    sim = Simulator(load_parameters(), "D1-F2-d20-F")
+    a = sim.arrays
+    fric = a.fric.copy()
+    fric[:, 6] = 0.0
+    q = _initial_guess(a, sim.trajectory.positions[0])
+    qd = np.zeros(19)
+    qd[6:13] = 0.01
+
+    def accelerations():
+        qdd = np.full(19, -1.0)
+        ok = kernels.dynamics(q, qd, np.zeros(7), 0.0, np.zeros(7), np.zeros(7), a.bodies, a.lengths, a.bsup,
+                              a.ssup, a.drv, fric, a.misc, np.zeros(19), qdd, kernels.make_work())
+        return ok, qdd
+
+    with np.errstate(all="ignore"):
+        fast = accelerations()
+        with kernels.forced_jit():
+            slow = accelerations()
+    assert fast[0] == slow[0]
+    np.testing.assert_array_equal(fast[1], slow[1])
+
+
+def test_export_names_are_hashes_of_their_signatures(compiled):
+    import hashlib
+
+    exports = compiled[1]["exports"]
+    names = [e["export"] for e in exports]
+    assert len(set(names)) == len(names)
+    for e in exports:
+        digest = hashlib.sha256(f"{e['kernel']}{e['signature']}".encode()).hexdigest()[:12]
+        assert e["export"] == f"{e['kernel'].lstrip('_')}__{digest}"
+
+
+def test_the_cpu_identity_ignores_the_clock_and_the_other_cores(tmp_path):
+    block = ("processor\t: {n}\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC\ncpu MHz\t\t: {mhz}\n"
+             "flags\t\t: fpu sse2 avx2 " + "x" * 1500 + "\nbogomips\t: 4000\n")
+    texts = ["\n".join(block.format(n=n, mhz=mhz) for n in range(64)) for mhz in ("800.000", "3400.125")]
+    paths = []
+    for k, text in enumerate(texts):
+        paths.append(tmp_path / f"cpuinfo{k}")
+        paths[-1].write_text(text)
+    identities = {kernels._cpu_identity(p) for p in paths}
+    assert len(identities) == 1 and "avx2" in identities.pop()
+    other = tmp_path / "other"
+    other.write_text(texts[0].replace("avx2", "avx512f"))
+    assert kernels._cpu_identity(other) != kernels._cpu_identity(paths[0])

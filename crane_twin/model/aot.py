@@ -7,8 +7,9 @@ ones a run really calls, read from the JIT dispatchers after
 :func:`exercise` has run every kernel the way the product does (the
 simulator, the ROS node's short blocks, the equilibrium solve, the
 decimators' two output layouts). The module is compiled for this CPU
-(``target_cpu = host``, as the JIT does), which is what makes its results
-bit for bit the JIT's.
+with the JIT's code generation (the kernels' ``error_model="numpy"``, the
+host CPU's model and actual features: :func:`_as_the_jit_compiles`), which is
+what makes its results bit for bit the JIT's (tested).
 
 pycc links with the platform's C compiler through setuptools; where that is
 missing the build fails with one line and the JIT stays in use. numba
@@ -20,6 +21,7 @@ into place, manifest first, so a reader finds either nothing or both whole.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import json
@@ -68,14 +70,55 @@ def numba_type_key(t):
 
 
 def _signatures():
-    """[(kernel, export name, numba signature)] of every signature the JIT compiled."""
+    """[(kernel, export name, numba signature)] of every signature the JIT compiled.
+
+    The export's name is a hash of the kernel and its signature, not a count, so that two builds
+    (which may hold the signatures in another order, or more of them) never give one name to
+    two signatures."""
     out = []
     for module, names in kernels.SOURCES.items():
         mod = importlib.import_module(module)
         for name in names:
-            for k, sig in enumerate(getattr(mod, name).nopython_signatures):
-                out.append((name, f"{name.lstrip('_')}__{k}", sig))
+            for sig in getattr(mod, name).nopython_signatures:
+                digest = hashlib.sha256(f"{name}{sig}".encode()).hexdigest()[:12]
+                out.append((name, f"{name.lstrip('_')}__{digest}", sig))
     return out
+
+
+@contextlib.contextmanager
+def _as_the_jit_compiles():
+    """pycc with the JIT's code generation: the kernels' ``error_model="numpy"`` and the host CPU's
+    actual features.
+
+    pycc compiles every export with default flags, whose error model is Python's (a float division
+    by zero raises ZeroDivisionError instead of giving inf, as the kernels are written to expect,
+    and every division carries that check), and takes the CPU's feature set from its model name
+    (a VM that hides AVX-512 from a CPU whose model has it would get an illegal instruction). Both
+    are numba internals, patched for the build only; a numba without them builds as pycc would.
+    """
+    from numba.core import codegen
+    from numba.pycc import compiler
+
+    original_flags = compiler.Flags
+    original_features = getattr(codegen.AOTCPUCodegen, "_customize_tm_features", None)
+
+    def flags():
+        f = original_flags()
+        f.error_model = "numpy"
+        return f
+
+    def host_features(self):
+        return self._get_host_cpu_features() if self._cpu_name == "host" else ""
+
+    compiler.Flags = flags
+    if original_features is not None and hasattr(codegen.CPUCodegen, "_get_host_cpu_features"):
+        codegen.AOTCPUCodegen._customize_tm_features = host_features
+    try:
+        yield
+    finally:
+        compiler.Flags = original_flags
+        if original_features is not None:
+            codegen.AOTCPUCodegen._customize_tm_features = original_features
 
 
 def build(dest: Path | None = None) -> Path:
@@ -93,7 +136,6 @@ def build(dest: Path | None = None) -> Path:
         With one line saying why (no C compiler, no pycc, no folder to write).
     """
     try:
-        from numba import types  # noqa: F401
         from numba.pycc import CC
     except ImportError as exc:  # a numba without pycc
         raise RuntimeError(f"numba's ahead-of-time compiler is not available ({exc})") from None
@@ -104,13 +146,14 @@ def build(dest: Path | None = None) -> Path:
     stem = target.name.split(".")[0]
     with tempfile.TemporaryDirectory(prefix="crane_kernels_") as tmp:
         try:
-            # CC() itself refuses when no C compiler works (a RuntimeError of several lines)
-            cc = CC(stem, source_module=kernels.__name__)
-            cc.output_dir = tmp
-            cc.target_cpu = "host"
-            for name, export, sig in signatures:
-                cc.export(export, sig)(kernels.jit_function(name).py_func)
-            cc.compile()
+            with _as_the_jit_compiles():
+                # CC() itself refuses when no C compiler works (a RuntimeError of several lines)
+                cc = CC(stem, source_module=kernels.__name__)
+                cc.output_dir = tmp
+                cc.target_cpu = "host"
+                for name, export, sig in signatures:
+                    cc.export(export, sig)(kernels.jit_function(name).py_func)
+                cc.compile()
         except Exception as exc:  # distutils/setuptools errors: no compiler, no headers, failed link
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
             raise RuntimeError(f"compiling the kernels module failed ({type(exc).__name__}: {first})") from None
@@ -120,7 +163,8 @@ def build(dest: Path | None = None) -> Path:
         manifest = {
             "fingerprint": kernels.fingerprint(), "format": kernels.FORMAT, "numba": numba.__version__,
             "sha256": hashlib.sha256(built.read_bytes()).hexdigest(),
-            "exports": [{"kernel": name, "export": export, "key": [numba_type_key(a) for a in sig.args], "signature": str(sig)}
+            "exports": [{"kernel": name, "export": export, "key": [numba_type_key(a) for a in sig.args],
+                         "signature": str(sig)}
                         for name, export, sig in signatures],
         }
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -133,7 +177,21 @@ def build(dest: Path | None = None) -> Path:
                 shutil.copyfile(src, part)
                 os.chmod(part, 0o755)
             os.replace(part, dst)
+    _remove_other_builds(target)
     return target
+
+
+def _remove_other_builds(target: Path):
+    """Delete the package's modules of other fingerprints (stale: they were built from other sources).
+    Only beside the package: a per-user cache may serve other checkouts."""
+    if target.parent != kernels.module_paths()[0].parent:
+        return
+    for old in target.parent.glob(f"{kernels.STEM}*"):
+        if old.name.split(".")[0] != target.name.split(".")[0]:
+            try:
+                old.unlink()
+            except OSError:
+                pass
 
 
 def _destination(dest):

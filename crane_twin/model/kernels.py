@@ -21,7 +21,9 @@ and its name carries the fingerprint of this very build (:func:`fingerprint`: th
 Python ABI and the CPU's identity), so an edited kernel can never run stale
 machine code; the JIT takes over until the next precompile. The module's
 manifest lists the exact numba type of every argument of every exported
-signature; a call whose arguments do not match one of them (dtype, number
+signature, each export named by a hash of its kernel and signature (so a
+manifest and a module of two builds can never pair one signature's name
+with another's code); a call whose arguments do not match one of them (dtype, number
 of dimensions, memory layout, writeability) goes to the JIT instead, which
 is what keeps machine code built for C-ordered arrays from reading a
 Fortran-ordered one.
@@ -64,15 +66,32 @@ def source_path(module: str) -> Path:
     return _PACKAGE.joinpath(*module.split(".")[1:]).with_suffix(".py")
 
 
-def _cpu_identity() -> str:
-    """The CPU's model and feature flags (Linux), else the machine name: machine code is built for this CPU."""
+def _cpu_identity(cpuinfo="/proc/cpuinfo") -> str:
+    """The CPU's vendor, model and feature flags (Linux), else the machine name: machine code is built for this CPU.
+
+    Only the first processor's block of /proc/cpuinfo, and only those lines: the file of a many-core
+    machine is long, and lines such as "cpu MHz" change between reads."""
     try:
-        with open("/proc/cpuinfo", "rb") as f:
-            text = f.read(1 << 16).decode("ascii", "replace")
+        with open(cpuinfo, "rb") as f:
+            text = f.read(1 << 20).decode("ascii", "replace")
     except OSError:
         return platform.machine()
-    lines = [ln for ln in text.splitlines() if ln.startswith(("model name", "flags", "vendor_id"))]
-    return platform.machine() + "\n" + "\n".join(dict.fromkeys(lines))
+    first = text.strip().split("\n\n", 1)[0]
+    lines = [ln.strip() for ln in first.splitlines() if ln.startswith(("model name", "flags", "vendor_id"))]
+    return platform.machine() + "\n" + "\n".join(lines)
+
+
+def _compiler_versions() -> bytes:
+    """numba's and llvmlite's version files (read, not imported: that is what the module saves). A numba
+    upgrade leaves the module working, but no longer the JIT's machine code bit for bit."""
+    out = b""
+    for name in ("numba", "llvmlite"):
+        try:
+            spec = importlib.util.find_spec(name)
+            out += b"\0" + (Path(spec.origin).parent / "_version.py").read_bytes()
+        except (ImportError, AttributeError, TypeError, OSError):
+            out += f"\0{name} missing".encode()
+    return out
 
 
 @functools.lru_cache(maxsize=1)
@@ -80,6 +99,7 @@ def fingerprint() -> str:
     """What a compiled module must have been built from to be used here (16 hex digits)."""
     h = hashlib.sha256(f"crane_twin kernels {FORMAT}\0{np.__version__}\0{sys.implementation.cache_tag}\0".encode())
     h.update(_cpu_identity().encode())
+    h.update(_compiler_versions())
     for module in SOURCES:
         h.update(b"\0" + source_path(module).read_bytes())
     return h.hexdigest()[:16]
@@ -134,16 +154,32 @@ def jit_function(name: str):
     return getattr(importlib.import_module(_OWNER[name]), name)
 
 
+def _tables(module, manifest) -> dict:
+    """Kernel -> {argument type key: compiled function} from a manifest (ValueError if it does not fit)."""
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("exports"), list):
+        raise ValueError("manifest without an exports list")
+    tables = {name: {} for name in _OWNER}
+    for entry in manifest["exports"]:
+        try:
+            kernel, export, key = entry["kernel"], entry["export"], _as_key(entry["key"])
+            function = getattr(module, export)
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(f"manifest entry {entry!r:.80} does not fit the module ({exc})") from None
+        if kernel in tables:
+            tables[kernel][key] = function
+    return tables
+
+
 @functools.lru_cache(maxsize=1)
 def _compiled():
-    """(module, manifest) of the compiled kernels usable here, or None."""
+    """(module, manifest, tables) of the compiled kernels usable here, or None."""
     if os.environ.get("CRANE_TWIN_KERNELS", "").lower() == "jit":
         return None
     for path in module_paths():
         manifest_path = path.with_name(path.name.split(".")[0] + ".json")
         try:
             manifest = json.loads(manifest_path.read_text())
-            if manifest.get("fingerprint") != fingerprint() or not path.is_file():
+            if not isinstance(manifest, dict) or manifest.get("fingerprint") != fingerprint() or not path.is_file():
                 continue
             # A truncated or damaged shared object can crash the loader itself (SIGBUS), so the bytes are
             # checked against the manifest first (~2 ms for the 1 MB module).
@@ -152,9 +188,10 @@ def _compiled():
             spec = importlib.util.spec_from_file_location(path.name.split(".")[0], path)
             module = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(module)
+            tables = _tables(module, manifest)
         except (OSError, ValueError, ImportError):  # unreadable, damaged, half written: the JIT runs instead
             continue
-        return module, manifest
+        return module, manifest, tables
     return None
 
 
@@ -187,10 +224,7 @@ def _kernel(name):
     compiled = _compiled()
     if compiled is None:
         return jit_function(name)
-    module, manifest = compiled
-    table = {_as_key(entry["key"]): getattr(module, entry["export"])
-             for entry in manifest["exports"] if entry["kernel"] == name}
-    return _Kernel(name, table)
+    return _Kernel(name, compiled[2][name])
 
 
 def reset():
