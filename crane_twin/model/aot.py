@@ -7,9 +7,10 @@ ones a run really calls, read from the JIT dispatchers after
 :func:`exercise` has run every kernel the way the product does (the
 simulator, the ROS node's short blocks, the equilibrium solve, the
 decimators' two output layouts). The module is compiled for this CPU
-with the JIT's code generation (the kernels' ``error_model="numpy"``, the
-host CPU's model and actual features: :func:`_as_the_jit_compiles`), which is
-what makes its results bit for bit the JIT's (tested).
+with the JIT's code generation (each kernel's own flags, such as
+``error_model="numpy"`` and ``_nrt=False``, and the host CPU's model and
+actual features: :func:`_as_the_jit_compiles`), which is what makes its
+results bit for bit the JIT's (tested).
 
 pycc links with the platform's C compiler through setuptools; where that is
 missing the build fails with one line and the JIT stays in use. numba
@@ -87,36 +88,44 @@ def _signatures():
 
 @contextlib.contextmanager
 def _as_the_jit_compiles():
-    """pycc with the JIT's code generation: the kernels' ``error_model="numpy"`` and the host CPU's
-    actual features.
+    """pycc with the JIT's code generation: each export compiled with the flags its ``@njit``
+    dispatcher compiles with, and for the host CPU's actual features.
 
-    pycc compiles every export with default flags, whose error model is Python's (a float division
-    by zero raises ZeroDivisionError instead of giving inf, as the kernels are written to expect,
-    and every division carries that check), and takes the CPU's feature set from its model name
-    (a VM that hides AVX-512 from a CPU whose model has it would get an illegal instruction). Both
-    are numba internals, patched for the build only; a numba without them builds as pycc would.
+    pycc compiles every export with one default set of flags: Python's error model (a float
+    division by zero raises ZeroDivisionError instead of giving inf, as the kernels are written to
+    expect, and every division carries that check) and reference counting on (the kernels'
+    ``_nrt=False`` keeps atomic reference-count calls off array views), and it takes the CPU's
+    features from its model name (a VM that hides AVX-512 from a CPU whose model has it would get
+    an illegal instruction). The flags are rebuilt here the way numba's dispatcher builds them
+    (``targetdescr.options.parse_as_flags``), keeping pycc's own three (no separate compile, which
+    wrappers). These are numba internals, patched for the build only.
     """
     from numba.core import codegen
     from numba.pycc import compiler
 
-    original_flags = compiler.Flags
+    dispatchers = {kernels.jit_function(name).py_func: kernels.jit_function(name) for name in kernels._OWNER}
+    original_compile = compiler.compile_extra
     original_features = getattr(codegen.AOTCPUCodegen, "_customize_tm_features", None)
 
-    def flags():
-        f = original_flags()
-        f.error_model = "numpy"
-        return f
+    def compile_extra(typingctx, targetctx, func, args, return_type, flags, locals, library):
+        dispatcher = dispatchers[func]
+        jit_flags = compiler.Flags()
+        dispatcher._compiler.targetdescr.options.parse_as_flags(jit_flags, dispatcher.targetoptions)
+        for name in ("no_compile", "no_cpython_wrapper", "no_cfunc_wrapper"):
+            setattr(jit_flags, name, getattr(flags, name))
+        return original_compile(typingctx, targetctx, func, args, return_type, jit_flags, locals=locals,
+                                library=library)
 
     def host_features(self):
         return self._get_host_cpu_features() if self._cpu_name == "host" else ""
 
-    compiler.Flags = flags
+    compiler.compile_extra = compile_extra
     if original_features is not None and hasattr(codegen.CPUCodegen, "_get_host_cpu_features"):
         codegen.AOTCPUCodegen._customize_tm_features = host_features
     try:
         yield
     finally:
-        compiler.Flags = original_flags
+        compiler.compile_extra = original_compile
         if original_features is not None:
             codegen.AOTCPUCodegen._customize_tm_features = original_features
 

@@ -17,16 +17,17 @@ source of truth is the ``@njit`` code in :data:`SOURCES`; how they are run:
   built for, and always when ``CRANE_TWIN_KERNELS=jit``.
 
 A module is only used if its bytes are those its manifest names (SHA-256)
-and its name carries the fingerprint of this very build (:func:`fingerprint`: the kernels' sources, numpy's version, the
-Python ABI and the CPU's identity), so an edited kernel can never run stale
-machine code; the JIT takes over until the next precompile. The module's
-manifest lists the exact numba type of every argument of every exported
-signature, each export named by a hash of its kernel and signature (so a
-manifest and a module of two builds can never pair one signature's name
-with another's code); a call whose arguments do not match one of them (dtype, number
-of dimensions, memory layout, writeability) goes to the JIT instead, which
-is what keeps machine code built for C-ordered arrays from reading a
-Fortran-ordered one.
+and its name carries the fingerprint of this very build (:func:`fingerprint`:
+the kernels' sources and the build's, ``aot.py``; numpy's, numba's and
+llvmlite's versions; the Python ABI; the CPU's identity), so an edited
+kernel can never run stale machine code: the JIT takes over until the next
+precompile. The manifest lists the exact numba type of every argument of
+every exported signature, each export named by a hash of its kernel and
+signature (so a manifest and a module of two builds can never pair one
+signature's name with another's code). A call whose arguments match none
+of them (dtype, number of dimensions, memory layout, writeability) goes to
+the JIT instead, which is what keeps machine code built for C-ordered
+arrays from reading a Fortran-ordered one.
 """
 from __future__ import annotations
 
@@ -100,7 +101,7 @@ def fingerprint() -> str:
     h = hashlib.sha256(f"crane_twin kernels {FORMAT}\0{np.__version__}\0{sys.implementation.cache_tag}\0".encode())
     h.update(_cpu_identity().encode())
     h.update(_compiler_versions())
-    for module in SOURCES:
+    for module in (*SOURCES, "crane_twin.model.aot"):  # the kernels, and how they are built
         h.update(b"\0" + source_path(module).read_bytes())
     return h.hexdigest()[:16]
 
