@@ -19,12 +19,13 @@ of the same kind: ``python -c pass``, ``import numpy``, ``import numba``, and
 a process that loads one trivial cached ``@njit`` function (numba's floor),
 plus the whole ``crane-twin simulate --duration 0.01`` process.
 
-Three states of the per-user cache (:mod:`crane_twin.model.diskcache`):
+Four states of the start-up cache (:mod:`crane_twin.model.diskcache`):
 "warm" finds everything (a rerun); "new params" finds the anti-alias designs
 but not the equilibrium (the first process of a new parameter file or case:
-every variant of a design study); "empty" finds nothing (a new user: the
-designs need scipy.signal, ~0.8 s, once per user and scipy version; the
-venv step fills it).
+every variant of a design study); "new user" has an empty per-user cache and
+finds the designs beside the package (the venv step puts them there); "no
+cache" runs with ``CRANE_TWIN_CACHE_DIR=off`` (the designs need
+scipy.signal, ~0.8 s, and the equilibrium its Newton solve).
 
     python benchmarks/bench_startup.py [--repeat 5]
 """
@@ -67,6 +68,7 @@ print(json.dumps({"marks": marks, "scipy_signal": "scipy.signal" in sys.modules,
                   "scipy": "scipy" in sys.modules, "backend": kernels.backend(), "numba": "numba" in sys.modules}))
 """
 
+STATES = ("no cache", "new user", "new params", "warm")
 TRIVIAL = "from numba import njit\n@njit(cache=True)\ndef f(x):\n    return x + 1\n"
 
 
@@ -136,7 +138,7 @@ def main():
             _phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(cache)))  # fills the cache (and any stale numba cache)
         results = {name: [] for name in baselines}
         cpus = {name: [] for name in baselines}
-        rows = {(b, state): [] for b in backends for state in ("empty", "new params", "warm")}
+        rows = {(b, state): [] for b in backends for state in STATES}
         whole = {b: [] for b in backends}
         for k in range(args.repeat):
             for name, argv in baselines.items():
@@ -144,7 +146,8 @@ def main():
                 results[name].append(e - s)
                 cpus[name].append(cpu)
             for b, benv in backends.items():
-                rows[b, "empty"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(tmp / f"empty-{b}{k}"))))
+                rows[b, "no cache"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR="off")))
+                rows[b, "new user"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(tmp / f"empty-{b}{k}"))))
                 _seed_designs(cache, tmp / f"new-{b}{k}")
                 rows[b, "new params"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(tmp / f"new-{b}{k}"))))
                 warm_env = dict(benv, CRANE_TWIN_CACHE_DIR=str(cache))
@@ -159,17 +162,17 @@ def main():
         print(f"  baseline {name:30s} wall {statistics.median(values):6.3f} (min {min(values):.3f})  "
               f"CPU {statistics.median(cpus[name]):6.3f}")
     for b in backends:
-        used = {r["backend"] for state in ("empty", "new params", "warm") for r in rows[b, state]}
-        numba = any(r["numba imported"] for state in ("empty", "new params", "warm") for r in rows[b, state])
+        used = {r["backend"] for state in STATES for r in rows[b, state]}
+        numba = any(r["numba imported"] for state in STATES for r in rows[b, state])
         print(f"  kernels {b}: backend used {'/'.join(sorted(used))}, numba imported: {numba}")
     keys = ["imports", "parameters", "simulator", "first block", "before integrating", "cpu before integrating"]
-    head = "".join(f" {b + ' ' + state:>15s}" for b in backends for state in ("empty", "new params", "warm"))
+    head = "".join(f" {b + ' ' + state:>15s}" for b in backends for state in STATES)
     print(f"  {'crane-twin simulate phase':26s}{head}")
     for key in keys:
         cells = "".join(f" {_median(rows[b, state], key):15.3f}" for b in backends
-                        for state in ("empty", "new params", "warm"))
+                        for state in STATES)
         print(f"  {key:26s}{cells}")
-    for state in ("empty", "new params", "warm"):
+    for state in STATES:
         a, j = (_median(rows[b, state], "before integrating") for b in ("aot", "jit"))
         print(f"  before integrating, {state:10s}: aot {a:.3f} s, jit {j:.3f} s, ratio jit/aot {j / a:.2f}x")
     for b in backends:

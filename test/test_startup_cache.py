@@ -6,16 +6,20 @@ import subprocess
 import sys
 
 CHILD = r"""
-import hashlib, json, sys
-from crane_twin.model import load_parameters, simulate
+import hashlib, json, os, sys
+from crane_twin.model import diskcache, load_parameters, simulate
+if os.environ.get("WITHOUT_PACKAGE_TIER"):
+    diskcache.package_dir = lambda: None
 result = simulate(load_parameters(), "D1-F2-d20-F", duration_s=0.05)
 digest = hashlib.sha256(b"".join(a.tobytes() for a in result.arrays().values())).hexdigest()
 print(json.dumps({"digest": digest, "scipy_signal": "scipy.signal" in sys.modules}))
 """
 
 
-def _child(cache):
+def _child(cache, package_tier=False):
     env = dict(os.environ, CRANE_TWIN_CACHE_DIR=str(cache))
+    if not package_tier:
+        env["WITHOUT_PACKAGE_TIER"] = "1"
     proc = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -33,3 +37,16 @@ def test_warm_cache_skips_scipy_changes_no_bit_and_survives_damage(tmp_path):
         entry.write_bytes(b"not an array")
     damaged = _child(cache)  # recomputed, not trusted
     assert damaged["digest"] == cold["digest"] and damaged["scipy_signal"]
+
+
+def test_a_new_user_finds_the_filter_designs_beside_the_package(tmp_path):
+    from crane_twin.model import diskcache
+    from crane_twin.model.decimation import design_entries
+
+    assert diskcache.seed_package(design_entries()) == 4  # what the venv step does
+    without = _child(tmp_path / "without")
+    new_user = _child(tmp_path / "new-user", package_tier=True)
+    assert without["scipy_signal"] and not new_user["scipy_signal"]
+    assert new_user["digest"] == without["digest"]
+    # the user's own cache gets the equilibrium only; the designs stay beside the package
+    assert sorted(p.name.split("-")[0] for p in (tmp_path / "new-user").iterdir()) == ["equilibrium"]

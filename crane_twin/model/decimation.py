@@ -17,8 +17,6 @@ design), so a process that finds them there does not import it.
 """
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from crane_twin.model import diskcache, kernels
@@ -30,21 +28,16 @@ STOPBAND_DB = 80.0
 _DESIGNS = {}  # factor -> (sos, zi) of this process
 
 
-@functools.lru_cache(maxsize=1)
-def _scipy_version():
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("scipy")
-    except PackageNotFoundError:  # pragma: no cover - scipy is a dependency
-        return "unknown"
+def _design_key(factor: int) -> str:
+    """The cache key of a design: scipy's version (its version file, read without importing scipy) and the design."""
+    return diskcache.content_key("antialias", diskcache.version_stamp("scipy"), ORDER, STOPBAND_DB, int(factor))
 
 
 def _design(factor: int):
     """(sos (sections, 6), zi (sections, 2)): the filter of :func:`antialias_sos` and its unit steady state."""
     if factor in _DESIGNS:
         return _DESIGNS[factor]
-    key = diskcache.content_key("antialias", _scipy_version(), ORDER, STOPBAND_DB, int(factor))
+    key = _design_key(factor)
     cached = diskcache.load(key)
     if cached is not None and cached.ndim == 2 and cached.shape[1] == 8:
         sos, zi = np.ascontiguousarray(cached[:, :6]), np.ascontiguousarray(cached[:, 6:])
@@ -56,6 +49,12 @@ def _design(factor: int):
         diskcache.store(key, np.concatenate([sos, zi], axis=1))
     _DESIGNS[factor] = (sos, zi)
     return sos, zi
+
+
+def design_entries(factors=(10, 100, 20, 200)) -> dict:
+    """``{cache key: entry}`` of the designs of ``factors`` (default: a run's two decimators, and
+    theirs at half the step, the convergence check's), for :func:`diskcache.seed_package`."""
+    return {_design_key(f): np.concatenate(_design(f), axis=1) for f in factors}
 
 
 def antialias_sos(factor: int):

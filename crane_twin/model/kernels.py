@@ -85,14 +85,9 @@ def _cpu_identity(cpuinfo="/proc/cpuinfo") -> str:
 def _compiler_versions() -> bytes:
     """numba's and llvmlite's version files (read, not imported: that is what the module saves). A numba
     upgrade leaves the module working, but no longer the JIT's machine code bit for bit."""
-    out = b""
-    for name in ("numba", "llvmlite"):
-        try:
-            spec = importlib.util.find_spec(name)
-            out += b"\0" + (Path(spec.origin).parent / "_version.py").read_bytes()
-        except (ImportError, AttributeError, TypeError, OSError):
-            out += f"\0{name} missing".encode()
-    return out
+    from crane_twin.model import diskcache
+
+    return diskcache.version_stamp("numba") + b"\0" + diskcache.version_stamp("llvmlite")
 
 
 @functools.lru_cache(maxsize=1)

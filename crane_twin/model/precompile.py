@@ -94,6 +94,15 @@ def warm_up() -> float:
     return time.perf_counter() - start
 
 
+def _seed_designs() -> int:
+    """The anti-alias designs beside the package, so that a new user's first process need not
+    import scipy.signal (:func:`diskcache.seed_package`); how many are there."""
+    from crane_twin.model import diskcache
+    from crane_twin.model.decimation import design_entries
+
+    return diskcache.seed_package(design_entries())
+
+
 def build_ahead_of_time() -> int:
     """Build the ahead-of-time module unless a fresh one is there; one line on stderr either way. Always 0:
     without it the JIT runs (the same results, ~0.8 s more start-up per process)."""
@@ -121,11 +130,13 @@ def main(argv=None) -> int:
     if stale:
         print(MESSAGE, file=sys.stderr, flush=True)
     wall = warm_up()
+    designs = _seed_designs()
     left = stale_kernels()
     if left:  # the cache could not be written (read-only install): a warning, not a broken set-up
         print(f"numba did not cache {', '.join(left)}; each run compiles them (~30 s)", file=sys.stderr)
     else:
-        print(f"model kernel ready ({'compiled' if stale else 'cached'}, {wall:.1f} s)", file=sys.stderr)
+        print(f"model kernel ready ({'compiled' if stale else 'cached'}, {wall:.1f} s; "
+              f"{designs} filter designs beside the package)", file=sys.stderr)
     if "--jit-only" in argv:
         return 0
     return build_ahead_of_time()
