@@ -68,6 +68,21 @@ def fast_rtf(backend="aot"):
     return CYCLE_S / result.stats["wall_s"], result.stats
 
 
+def node_block_us(backend, blocks=100, rounds=5):
+    """Wall time per 40-step block of the simulator node's pipeline [us] (best of ``rounds``): the
+    kernels' per-call costs (argument checks, unboxing) weigh most in these short blocks."""
+    import contextlib
+    import timeit
+
+    from crane_twin.model import kernels, load_parameters
+    from crane_twin.nodes.pipeline import TwinStream
+
+    with kernels.forced_jit() if backend == "jit" else contextlib.nullcontext():
+        stream = TwinStream(load_parameters(), CASE)
+        stream.advance(40)
+        return min(timeit.repeat(lambda: stream.advance(40), number=blocks, repeat=rounds)) / blocks * 1e6
+
+
 def reference_rtf(steps):
     from crane_twin.model import Simulator, load_parameters
     from crane_twin.model.reference import ReferenceModel
@@ -121,6 +136,13 @@ def main():
           f"({stats['wall_s']:.2f} s wall, {stats['cpu_s']:.2f} s CPU, {stats['cpu_s'] / steps * 1e6:.1f} us CPU/step)")
     if stats is not jit_stats:
         print(f"  ahead of time / JIT (CPU): {stats['real_time_factor_cpu'] / jit_stats['real_time_factor_cpu']:.3f}x")
+        blocks = {"jit": [], "aot": []}
+        for _ in range(args.rounds):
+            for backend in blocks:
+                blocks[backend].append(node_block_us(backend))
+        jit_us, aot_us = min(blocks["jit"]), min(blocks["aot"])
+        print(f"  node's 40-step blocks: ahead of time {aot_us:.0f} us, JIT {jit_us:.0f} us per block "
+              f"(best of {args.rounds} alternating rounds), ratio {aot_us / jit_us:.3f}")
     ref_rtf, per_step = reference_rtf(args.reference_steps)
     print(f"  paper-form ref.: real-time factor {ref_rtf:8.5f} CPU  ({per_step * 1e3:.1f} ms CPU/step over {args.reference_steps} steps, "
           f"extrapolated: {CYCLE_S / ref_rtf / 3600:.1f} h for the cycle; friction not included)")

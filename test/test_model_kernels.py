@@ -102,8 +102,9 @@ def test_type_key_is_numbas_typeof(value):
     expected = aot.numba_type_key(numba.typeof(value))
     if isinstance(value, np.ndarray) and not value.flags.aligned:
         # numba types an unaligned array as aligned; ours says so, which sends it to the JIT
-        expected += "u"
+        expected = expected[:2] + (expected[2] & ~kernels.ALIGNED,)
     assert kernels.type_key(value) == expected
+    assert kernels.decode_key(json.loads(json.dumps(kernels.encode_key(expected)))) == expected
 
 
 def test_another_source_is_another_fingerprint(tmp_path, monkeypatch):

@@ -63,8 +63,7 @@ def numba_type_key(t):
     from numba.np import numpy_support
 
     if isinstance(t, types.Array):
-        return (f"{numpy_support.as_dtype(t.dtype).str}{t.ndim}{t.layout}{'r' if not t.mutable else 'w'}"
-                f"{'' if t.aligned else 'u'}")
+        return kernels.array_key(numpy_support.as_dtype(t.dtype), t.ndim, t.layout, t.mutable, t.aligned)
     if isinstance(t, types.BaseTuple):
         return tuple(numba_type_key(e) for e in t.types)
     return str(t)
@@ -130,7 +129,7 @@ def _as_the_jit_compiles():
             codegen.AOTCPUCodegen._customize_tm_features = original_features
 
 
-def build(dest: Path | None = None) -> Path:
+def build(dest: Path | None = None, exercised: bool = False) -> Path:
     """Compile the kernels module for this machine; returns its path.
 
     Parameters
@@ -138,6 +137,9 @@ def build(dest: Path | None = None) -> Path:
     dest : Path, optional
         Folder to write to; default the first of :func:`kernels.module_paths`
         whose folder can be written.
+    exercised : bool
+        True when this process has already run :func:`exercise` through the
+        JIT (the venv step's warm-up), so the dispatchers hold the signatures.
 
     Raises
     ------
@@ -148,8 +150,9 @@ def build(dest: Path | None = None) -> Path:
         from numba.pycc import CC
     except ImportError as exc:  # a numba without pycc
         raise RuntimeError(f"numba's ahead-of-time compiler is not available ({exc})") from None
-    with kernels.forced_jit():  # the signatures are the JIT dispatchers'
-        exercise()
+    if not exercised:
+        with kernels.forced_jit():  # the signatures are the JIT dispatchers'
+            exercise()
     signatures = _signatures()
     target = _destination(dest)
     stem = target.name.split(".")[0]
@@ -172,20 +175,18 @@ def build(dest: Path | None = None) -> Path:
         manifest = {
             "fingerprint": kernels.fingerprint(), "format": kernels.FORMAT, "numba": numba.__version__,
             "sha256": hashlib.sha256(built.read_bytes()).hexdigest(),
-            "exports": [{"kernel": name, "export": export, "key": [numba_type_key(a) for a in sig.args],
+            "exports": [{"kernel": name, "export": export, "key": [kernels.encode_key(numba_type_key(a)) for a in sig.args],
                          "signature": str(sig)}
                         for name, export, sig in signatures],
         }
         target.parent.mkdir(parents=True, exist_ok=True)
-        manifest_path = target.with_name(stem + ".json")
-        for src, dst, data in ((None, manifest_path, json.dumps(manifest, indent=1)), (built, target, None)):
-            part = dst.with_name(f".{dst.name}.{os.getpid()}.part")
-            if data is not None:
-                part.write_text(data)
-            else:
-                shutil.copyfile(src, part)
-                os.chmod(part, 0o755)
-            os.replace(part, dst)
+        manifest_part = target.with_name(f".{stem}.json.{os.getpid()}.part")
+        manifest_part.write_text(json.dumps(manifest, indent=1))
+        os.replace(manifest_part, target.with_name(stem + ".json"))
+        module_part = target.with_name(f".{target.name}.{os.getpid()}.part")
+        shutil.copyfile(built, module_part)
+        os.chmod(module_part, 0o755)
+        os.replace(module_part, target)
     _remove_other_builds(target)
     return target
 

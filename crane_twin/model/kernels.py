@@ -45,7 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SOURCES", "backend", "identity", "fingerprint", "module_paths", "type_key", "jit_function", "reset", "forced_jit", "jit_calls"]
+__all__ = ["SOURCES", "backend", "identity", "fingerprint", "module_paths", "type_key", "array_key", "encode_key",
+           "decode_key", "jit_function", "reset", "forced_jit", "jit_calls"]
 
 #: Module -> the kernels Python calls (the other njit functions are compiled into these).
 SOURCES = {
@@ -55,7 +56,7 @@ SOURCES = {
     "crane_twin._setpoints_kernel": ("evaluate_knots",),
 }
 #: Bump when the module's layout or manifest changes meaning.
-FORMAT = 1
+FORMAT = 2
 #: The extension module's name stem; the fingerprint follows it.
 STEM = "crane_kernels_"
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -114,19 +115,30 @@ def module_paths() -> list[Path]:
     return paths
 
 
-def type_key(value):
-    """The numba type of ``value`` as the manifest writes it (:func:`crane_twin.model.aot.numba_type_key`).
+#: numpy's flag bits (``ndarray.flags.num``) that an array's numba type depends on.
+C_CONTIGUOUS, F_CONTIGUOUS, ALIGNED, WRITEABLE = 0x1, 0x2, 0x100, 0x400
+_ARRAY_FLAGS = C_CONTIGUOUS | F_CONTIGUOUS | ALIGNED | WRITEABLE
+_LAYOUT_FLAGS = {"C": C_CONTIGUOUS, "F": F_CONTIGUOUS, "A": 0}
 
-    Arrays: dtype, dimensions, numba's layout (C before F, else A), ``w`` or
-    ``r`` (read-only) and ``u`` if unaligned; tuples element by element;
-    Python and numpy scalars by numba's name. Anything else gets its class
-    name, which no signature has, so the call goes to the JIT.
+
+def type_key(value):
+    """The numba type of ``value`` in the form the dispatch table is keyed by
+    (:func:`crane_twin.model.aot.numba_type_key` gives it for a numba type).
+
+    Arrays: ``(dtype, ndim, flags)``, the flags being numpy's contiguity, alignment and
+    writeability bits with an array that is both C- and F-contiguous counted as C only, as
+    numba's layout does (C before F, else A). Tuples element by element; Python and numpy
+    scalars by numba's name. Anything else gets its class name, which no signature has, so the
+    call goes to the JIT. Called for every argument of every call, so it reads ``flags.num``
+    once rather than four flag attributes and a dtype string (3x faster: ~30 us instead of
+    ~100 us for ``advance_block``'s 65 arrays).
     """
     kind = type(value)
     if kind is np.ndarray:
-        flags = value.flags
-        layout = "C" if flags.c_contiguous else ("F" if flags.f_contiguous else "A")
-        return f"{value.dtype.str}{value.ndim}{layout}{'w' if flags.writeable else 'r'}{'' if flags.aligned else 'u'}"
+        flags = value.flags.num & _ARRAY_FLAGS
+        if flags & (C_CONTIGUOUS | F_CONTIGUOUS) == C_CONTIGUOUS | F_CONTIGUOUS:
+            flags ^= F_CONTIGUOUS
+        return (value.dtype, value.ndim, flags)
     if kind is tuple:
         return tuple(map(type_key, value))
     if kind is float:
@@ -140,9 +152,34 @@ def type_key(value):
     return kind.__name__
 
 
-def _as_key(data):
-    """A manifest's JSON key (lists) back to :func:`type_key`'s form (tuples)."""
-    return tuple(_as_key(v) for v in data) if isinstance(data, list) else data
+def array_key(dtype, ndim: int, layout: str, writeable: bool, aligned: bool) -> tuple:
+    """:func:`type_key` of an array described by numba's terms (``layout`` "C", "F" or "A")."""
+    return (np.dtype(dtype), int(ndim),
+            _LAYOUT_FLAGS[layout] | (WRITEABLE if writeable else 0) | (ALIGNED if aligned else 0))
+
+
+def encode_key(key):
+    """A :func:`type_key` as JSON data: arrays as ``{"dtype", "ndim", "layout", "writeable", "aligned"}``."""
+    if isinstance(key, tuple) and len(key) == 3 and isinstance(key[0], np.dtype):
+        dtype, ndim, flags = key
+        layout = "C" if flags & C_CONTIGUOUS else ("F" if flags & F_CONTIGUOUS else "A")
+        return {"dtype": dtype.str, "ndim": ndim, "layout": layout, "writeable": bool(flags & WRITEABLE),
+                "aligned": bool(flags & ALIGNED)}
+    if isinstance(key, tuple):
+        return [encode_key(k) for k in key]
+    return key
+
+
+def decode_key(data):
+    """:func:`encode_key`'s JSON data back to a :func:`type_key` (ValueError if it is not one)."""
+    if isinstance(data, dict):
+        try:
+            return array_key(data["dtype"], data["ndim"], data["layout"], data["writeable"], data["aligned"])
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"not an array type: {data!r:.80}") from exc
+    if isinstance(data, list):
+        return tuple(decode_key(v) for v in data)
+    return data
 
 
 def jit_function(name: str):
@@ -157,7 +194,7 @@ def _tables(module, manifest) -> dict:
     tables = {name: {} for name in _OWNER}
     for entry in manifest["exports"]:
         try:
-            kernel, export, key = entry["kernel"], entry["export"], _as_key(entry["key"])
+            kernel, export, key = entry["kernel"], entry["export"], decode_key(entry["key"])
             function = getattr(module, export)
         except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"manifest entry {entry!r:.80} does not fit the module ({exc})") from None
@@ -256,14 +293,9 @@ def backend() -> str:
 
 
 def identity() -> str:
-    """What the kernels' machine code comes from, for cache keys of their results:
-    the backend, numba's version and (ahead of time) the module's fingerprint."""
-    compiled = _compiled()
-    if compiled is None:
-        import numba
-
-        return f"jit numba {numba.__version__}"
-    return f"aot numba {compiled[1].get('numba', '?')} {fingerprint()}"
+    """What the kernels' machine code comes from, for cache keys of their results: the backend and
+    :func:`fingerprint` (the kernels' sources, numpy's, numba's and llvmlite's versions, the CPU)."""
+    return f"{backend()} {fingerprint()}"
 
 
 def __getattr__(name):

@@ -103,9 +103,10 @@ def _seed_designs() -> int:
     return diskcache.seed_package(design_entries())
 
 
-def build_ahead_of_time() -> int:
+def build_ahead_of_time(exercised: bool = False) -> int:
     """Build the ahead-of-time module unless a fresh one is there; one line on stderr either way. Always 0:
-    without it the JIT runs (the same results, ~0.8 s more start-up per process)."""
+    without it the JIT runs (the same results, ~0.8 s more start-up per process). ``exercised``: the
+    JIT warm-up (:func:`warm_up`) has run in this process."""
     from crane_twin.model import aot
 
     if kernels.backend() == "aot":
@@ -114,7 +115,7 @@ def build_ahead_of_time() -> int:
     print("building the ahead-of-time kernels (~1 min) ...", file=sys.stderr, flush=True)
     start = time.perf_counter()
     try:
-        path = aot.build()
+        path = aot.build(exercised=exercised)
     except RuntimeError as exc:
         print(f"no ahead-of-time kernels: {exc}; runs use numba's JIT cache (~0.8 s more start-up)",
               file=sys.stderr)
@@ -139,7 +140,7 @@ def main(argv=None) -> int:
               f"{designs} filter designs beside the package)", file=sys.stderr)
     if "--jit-only" in argv:
         return 0
-    return build_ahead_of_time()
+    return build_ahead_of_time(exercised=True)
 
 
 if __name__ == "__main__":

@@ -186,12 +186,11 @@ def static_equilibrium(arrays, hold, tol=1e-11, max_iter=60):
 
 @functools.lru_cache(maxsize=1)
 def _code_fingerprint():
-    """What the equilibrium's bits depend on besides its inputs: the kernels' machine code
-    (:func:`kernels.identity`) and source, this module's source and numpy's version."""
+    """What the equilibrium's bits depend on besides its inputs: the kernels' machine code and
+    source with numpy's version (:func:`kernels.identity`), and this module's source."""
     from pathlib import Path
 
-    here = Path(__file__).resolve().parent
-    return (np.__version__, K.identity(), (here / "_kernel.py").read_bytes(), Path(__file__).read_bytes())
+    return (K.identity(), Path(__file__).read_bytes())
 
 
 def cached_static_equilibrium(arrays, hold):
