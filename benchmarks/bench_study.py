@@ -16,6 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from crane_twin.study.inprocess import report_figures
+
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 
 
@@ -32,24 +34,12 @@ def _study(out, jobs, extra):
     return wall, sum(row["elapsed_s"] for row in cases.values())
 
 
-def _numbers(x, path=""):
-    if isinstance(x, dict):
-        for k, v in x.items():
-            if not (path == "" and k in ("run", "online", "convergence", "converged")):
-                yield from _numbers(v, f"{path}.{k}")
-    elif isinstance(x, list):
-        for i, v in enumerate(x):
-            yield from _numbers(v, f"{path}[{i}]")
-    elif isinstance(x, (int, float)) and not isinstance(x, bool):
-        yield path, float(x)
-
-
 def _worst_difference(a_dir, b_dir):
     worst = (0.0, None)
     for report in sorted(Path(a_dir).glob("*/report.json")):
         other = Path(b_dir) / report.parent.name / "report.json"
-        a = dict(_numbers(json.loads(report.read_text())))
-        b = dict(_numbers(json.loads(other.read_text())))
+        a = dict(report_figures(json.loads(report.read_text())))
+        b = dict(report_figures(json.loads(other.read_text())))
         for key in a.keys() & b.keys():
             rel = abs(a[key] - b[key]) / max(abs(a[key]), 1e-300)
             if rel > worst[0]:

@@ -1,6 +1,5 @@
 """``crane-twin study --in-process``: the report.json of crane-twin run, without ROS."""
 import json
-import math
 import os
 import subprocess
 import sys
@@ -8,10 +7,10 @@ import sys
 import pytest
 
 from crane_twin.cli import main
+from crane_twin.study.inprocess import report_figures
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 CASE = "D1-F2-d20-F"
-SKIP = {"run", "online", "convergence", "converged"}  # how the report was made, not its figures
 
 
 def _study(out, *args):
@@ -19,19 +18,6 @@ def _study(out, *args):
     return subprocess.run([sys.executable, "-c", CLI, "study", "--out", str(out), "--domain-base", "2",
                            "--no-plots", "--cases", CASE, "--duration", "3", *args],
                           capture_output=True, text=True, timeout=600, env=dict(os.environ))
-
-
-def _floats(report, path=""):
-    """Every number of a report (nested), by its path; the run's own blocks left out."""
-    if isinstance(report, dict):
-        for key, value in report.items():
-            if not (path == "" and key in SKIP):
-                yield from _floats(value, f"{path}.{key}")
-    elif isinstance(report, list):
-        for i, value in enumerate(report):
-            yield from _floats(value, f"{path}[{i}]")
-    elif isinstance(report, (int, float)) and not isinstance(report, bool):
-        yield path, float(report)
 
 
 @pytest.mark.ros
@@ -44,7 +30,7 @@ def test_in_process_study_gives_the_indices_of_crane_twin_run(tmp_path):
     a = json.loads((ros / CASE / "report.json").read_text())
     b = json.loads((fast / CASE / "report.json").read_text())
     assert a["schema"] == b["schema"] and set(a) - {"online"} == set(b)
-    va, vb = dict(_floats(a)), dict(_floats(b))
+    va, vb = dict(report_figures(a)), dict(report_figures(b))
     assert va.keys() == vb.keys() and len(va) > 100
     worst = max(abs(va[k] - vb[k]) / max(abs(va[k]), 1e-300) for k in va)
     assert worst <= 1e-12, worst

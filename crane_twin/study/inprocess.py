@@ -22,7 +22,10 @@ import numpy as np
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 
 __all__ = ["NODE_BLOCK_S", "node_report", "simulated_report", "run_case_in_process", "add_convergence",
-           "config_argument"]
+           "config_argument", "REPORT_PROVENANCE", "report_figures"]
+
+#: Top-level report.json blocks that say how a report was made, not its figures.
+REPORT_PROVENANCE = frozenset({"run", "online", "convergence", "converged"})
 
 #: The comfort node's evaluation block (config/nodes.yaml comfort.block_s) [s].
 NODE_BLOCK_S = 0.01
@@ -194,3 +197,18 @@ def config_argument(extra_args, strict=False):
             raise ConfigError(f"--run-arg {arg!r} is not taken with --in-process; allowed: --config=FILE")
         i += 1
     return found
+
+
+def report_figures(report, path=""):
+    """Every number of a report (nested dicts and lists), as ``(path, float)``; the top-level
+    :data:`REPORT_PROVENANCE` blocks left out. What "the same indices" compares between two
+    reports of one case (``crane-twin run`` and ``study --in-process``)."""
+    if isinstance(report, dict):
+        for key, value in report.items():
+            if not (path == "" and key in REPORT_PROVENANCE):
+                yield from report_figures(value, f"{path}.{key}")
+    elif isinstance(report, list):
+        for i, value in enumerate(report):
+            yield from report_figures(value, f"{path}[{i}]")
+    elif isinstance(report, (int, float)) and not isinstance(report, bool):
+        yield path, float(report)
