@@ -58,7 +58,10 @@ setup(
         # pin (Pinocchio) and yourdfpy check the URDF and the dynamics independently (test/test_robot_*.py);
         # websockets + foxglove-sdk: the Foxglove WebSocket client test (test/test_viz.py)
         "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56",
-                 "websockets>=12", "foxglove-sdk>=0.30", "hypothesis>=6.100"],
+                 "websockets>=12", "foxglove-sdk>=0.30", "hypothesis>=6.100",
+                 # make test-fast: both cores (xdist), the linter (configured in pyproject.toml) and the
+                 # layer contracts (grimp, test/test_layers.py)
+                 "pytest-xdist>=3.5", "ruff>=0.6", "grimp>=3.4"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
         "optimize": ["optuna>=5.0"],  # crane-twin optimize (TPE with Trial.set_constraint, new in 5.0)
     },

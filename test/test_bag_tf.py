@@ -12,17 +12,11 @@ from crane_twin.bag.decode import decode_joint_state, decode_string, decode_tf_m
 from crane_twin.bag.encode import STRING, TF_MESSAGE, TFEncoder, string_cdr
 from crane_twin.bag.transforms import quaternion_matrix, read_transforms
 from crane_twin.errors import BagError
-from crane_twin.model.parameters import load_parameters
 from crane_twin.robot import frames
 from crane_twin.view.tf import TfSource
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 CASES = ("D1-F2-d20-F", "D0-F1-d0-E")
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 def random_tf(seed, n, k):

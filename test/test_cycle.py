@@ -3,14 +3,9 @@ import numpy as np
 import pytest
 
 from crane_twin.cycle import DRIVE_NAMES, operating_cycle
-from crane_twin.model import COORDINATE_NAMES, load_parameters
+from crane_twin.model import COORDINATE_NAMES
 
 NS = 1_000_000_000
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 def sample(case, params, t_s):

@@ -10,11 +10,6 @@ from crane_twin.errors import ConfigError
 from crane_twin.model.parameters import load_parameters
 
 
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
-
-
 def test_spec_forms():
     assert parse_spec("4e3,9e3,16e3").grid() == [4e3, 9e3, 16e3]
     assert parse_spec("4e3:16e3:7").grid() == [4e3, 6e3, 8e3, 10e3, 12e3, 14e3, 16e3]

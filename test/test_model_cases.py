@@ -9,15 +9,10 @@ import numpy as np
 import pytest
 
 from crane_twin.cases import CASE_NAMES
-from crane_twin.model import LOCATIONS, Simulator, load_parameters, simulate
+from crane_twin.model import LOCATIONS, Simulator, simulate
 
 QUICK = ("D1-F2-d20-F", "D0-F1-d0-E", "D1-F1-d10-F", "D0-F2-d20-E")
 CASES = QUICK if os.environ.get("CRANE_TWIN_CASES") == "quick" else CASE_NAMES
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 @pytest.mark.slow

@@ -3,13 +3,8 @@ import numpy as np
 import pytest
 
 from crane_twin.cases import CASE_NAMES
-from crane_twin.model import Simulator, load_parameters
+from crane_twin.model import Simulator
 from crane_twin.model.simulator import specific_force
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 @pytest.mark.parametrize("case", ["D1-F2-d20-F", "D0-F1-d0-E", "D1-F1-d10-F"])

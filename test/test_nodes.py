@@ -10,17 +10,11 @@ import pytest
 import yaml
 
 from crane_twin.cycle import DRIVE_NAMES, operating_cycle
-from crane_twin.model.parameters import load_parameters
 from crane_twin.model.simulator import simulate
 from crane_twin.nodes.pipeline import TwinStream, allowed_rates
 
 CASE = "D1-F2-d20-F"
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 def test_pipeline_equals_simulate_for_any_block_sizes(params):

@@ -3,20 +3,13 @@ already returned stay as they were while the next ones are computed."""
 import copy
 
 import numpy as np
-import pytest
 
-from crane_twin.model.parameters import load_parameters
 from crane_twin.model.simulator import simulate
 from crane_twin.nodes.pipeline import TwinStream
 
 CASE = "D1-F2-d20-F"
 FIELDS = ("accel_time_ns", "joint_time_ns", "q", "qd", "effort")
 PER_LOCATION = ("acceleration", "angular_velocity", "orientation")
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 def stream(params):

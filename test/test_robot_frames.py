@@ -3,18 +3,12 @@ import numpy as np
 import pytest
 
 from crane_twin.model import _kernel as K
-from crane_twin.model import load_parameters
 from crane_twin.model.arrays import build_arrays
 from crane_twin.model.reference import ReferenceModel
 from crane_twin.model.simulator import COORDINATE_NAMES, LOCATIONS
 from crane_twin.robot import frames as F
 
 CASES = ("D1-F2-d20-F", "D0-F1-d10-E")
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 def random_q(n, seed):

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from crane_twin.model import Simulator, load_parameters
+from crane_twin.model import Simulator
 from crane_twin.model import _kernel as K
 from crane_twin.model.arrays import DRIVEN_JOINTS
 from crane_twin.robot import frames as F
@@ -22,11 +22,6 @@ from test_model_reference import random_states, rel  # the kernel-vs-paper test'
 
 CASES = ("D1-F2-d20-F", "D0-F1-d0-E")
 N_STATES = 20
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 def pin_model(params, case):

@@ -7,7 +7,6 @@ import yourdfpy
 
 from crane_twin.cases import DEFAULT_CASE
 from crane_twin.cli import main
-from crane_twin.model import load_parameters
 from crane_twin.model.arrays import link7_inertia
 from crane_twin.model.simulator import COORDINATE_NAMES
 from crane_twin.robot import frames as F
@@ -16,11 +15,6 @@ from crane_twin.robot.urdf import UNBOUNDED_M, urdf_xml
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ("D1-F2-d20-F", "D0-F1-d10-E")
 BODY_PARAMS = ("base", "column", "boom", "jib", "telescope", "hanger", "rotator", None, "seat")
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 def parsed(params, case, tmp_path):

@@ -26,7 +26,6 @@ from crane_twin.bag.decode import decode_string, decode_tf_message
 from crane_twin.bag.transforms import read_transforms
 from crane_twin.model import _kernel as K
 from crane_twin.model.arrays import build_arrays
-from crane_twin.model.parameters import load_parameters
 from crane_twin.model.simulator import simulate
 from crane_twin.view.server import SUBPROTOCOL
 
@@ -119,11 +118,6 @@ def viewed_run(tmp_path_factory):
     thread.join(timeout=30)
     assert "error" not in watched, watched.get("error")
     return out, watched["value"]
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_parameters()
 
 
 def test_live_view_serves_robot_tf_and_imu(viewed_run):
