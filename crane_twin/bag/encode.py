@@ -15,6 +15,18 @@ stamps and the seven float64 of each transform change. :class:`TFEncoder`
 lays the message out once and writes the numbers of N messages into N
 copies of that template with numpy (~2 µs a message of 25 transforms,
 where building each with struct calls took ~60 µs).
+
+The same holds for every stamped message of fixed size the simulator and
+the comfort node publish at 1 kHz (``sensor_msgs/Imu``,
+``geometry_msgs/Vector3Stamped``, ``sensor_msgs/JointState`` of fixed
+joints, ``rosgraph_msgs/Clock``, and ``geometry_msgs/WrenchStamped`` for
+joint loads): :class:`MessageTemplate` is the general form (stamp slots and
+float64 runs in a template built once with :class:`TemplateBuilder`), and
+:func:`stamped_float64_template` / :func:`joint_state_template` /
+:func:`clock_template` build the twin's. Publishing these bytes instead of
+message objects spares rclpy's field-by-field conversion: measured on this
+2-core machine, 21 against 55 µs of CPU per Imu message across processes
+(publisher, all threads).
 """
 from __future__ import annotations
 
@@ -22,7 +34,8 @@ import struct
 
 import numpy as np
 
-__all__ = ["CdrBuilder", "TFEncoder", "string_cdr", "TF_MESSAGE", "STRING"]
+__all__ = ["CdrBuilder", "TemplateBuilder", "MessageTemplate", "TFEncoder", "string_cdr",
+           "stamped_float64_template", "joint_state_template", "clock_template", "TF_MESSAGE", "STRING"]
 
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 STRING = "std_msgs/msg/String"
@@ -73,6 +86,167 @@ def string_cdr(text: str) -> bytes:
     return builder.bytes()
 
 
+class TemplateBuilder(CdrBuilder):
+    """A :class:`CdrBuilder` that also notes where the varying fields are.
+
+    :meth:`stamp` writes a ``builtin_interfaces/Time`` placeholder and notes
+    its offset; :meth:`values` writes ``count`` float64 placeholders (or
+    fixed values) and, for placeholders, notes the run. :meth:`template`
+    then gives the :class:`MessageTemplate`.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.stamp_at: list[int] = []
+        self.runs: list[tuple[int, int]] = []
+        #: (start, end) of every alignment gap [B]: zeros here, whatever
+        #: Fast CDR's buffer held in rmw's own serialization.
+        self.padding: list[tuple[int, int]] = []
+
+    def _align(self, size: int) -> int:
+        start = len(self.buf)
+        at = super()._align(size)
+        if at > start:
+            self.padding.append((start, at))
+        return at
+
+    def stamp(self) -> int:
+        at = self.i32(0)
+        self.u32(0)  # nanosec, right after sec
+        self.stamp_at.append(at)
+        return at
+
+    def header(self, frame_id: str) -> int:
+        """``std_msgs/Header``: the stamp placeholder and the fixed ``frame_id``."""
+        at = self.stamp()
+        self.string(frame_id)
+        return at
+
+    def values(self, count_or_fixed) -> int:
+        """float64 fields: an int is a run of that many placeholders, a sequence is written as given."""
+        if isinstance(count_or_fixed, int):
+            at = self._align(8)
+            self.buf += bytes(8 * count_or_fixed)
+            self.runs.append((at, count_or_fixed))
+            return at
+        at = self._align(8)
+        self.buf += np.asarray(count_or_fixed, dtype="<f8").tobytes()
+        return at
+
+    def sequence(self, count_or_fixed) -> int:
+        """A ``float64[]``: its uint32 length, then :meth:`values`."""
+        n = count_or_fixed if isinstance(count_or_fixed, int) else len(count_or_fixed)
+        at = self.u32(n)
+        if n:
+            self.values(count_or_fixed)
+        return at
+
+    def template(self) -> "MessageTemplate":
+        return MessageTemplate(self.bytes(), self.stamp_at, self.runs, self.padding)
+
+
+class MessageTemplate:
+    """Serialized messages of one fixed layout, N at a time.
+
+    Every message is a copy of ``template`` with one stamp written at each
+    offset of ``stamp_at`` and the float64 values written run after run.
+
+    Parameters
+    ----------
+    template : bytes
+        A serialized message (little-endian CDR, encapsulation included).
+    stamp_at : sequence of int
+        Byte offsets of the ``builtin_interfaces/Time`` fields that take the stamp.
+    runs : sequence of (int, int)
+        (byte offset, number of float64) of each run of varying values, in
+        the column order of :meth:`encode`'s ``values``.
+    padding : sequence of (int, int), optional
+        (start, end) of the alignment gaps [B] (:attr:`TemplateBuilder.padding`).
+    """
+
+    def __init__(self, template: bytes, stamp_at, runs, padding=()):
+        self.template = np.frombuffer(template, dtype=np.uint8)
+        self.size = self.template.size
+        self._stamp_at = tuple(int(a) for a in stamp_at)
+        self._runs = tuple((int(a), int(c)) for a, c in runs)
+        self.padding = tuple(padding)
+        #: Number of float64 columns :meth:`encode` takes.
+        self.width = sum(c for _, c in self._runs)
+
+    def encode(self, stamps_ns, values=None) -> list[bytes]:
+        """N serialized messages.
+
+        Parameters
+        ----------
+        stamps_ns : int (N,)
+            The stamp of message i [ns], >= 0.
+        values : float (N, width), optional
+            The varying float64 of message i, run after run (none: a
+            template without runs).
+        """
+        stamps = np.atleast_1d(np.asarray(stamps_ns, dtype=np.int64))
+        n = stamps.size
+        if np.any(stamps < 0):
+            raise ValueError("stamps must be >= 0 ns")
+        out = np.empty((n, self.size), dtype=np.uint8)
+        out[:] = self.template
+        if self._stamp_at:
+            sec, nsec = np.divmod(stamps, NS)
+            stamp_bytes = np.empty((n, 2), dtype="<u4")
+            stamp_bytes[:, 0] = sec.astype("<i4").view("<u4")
+            stamp_bytes[:, 1] = nsec
+            stamp_bytes = stamp_bytes.view(np.uint8)
+            for at in self._stamp_at:
+                out[:, at:at + 8] = stamp_bytes
+        if self._runs:
+            v = np.ascontiguousarray(values, dtype="<f8").reshape(n, self.width).view(np.uint8)
+            col = 0
+            for at, count in self._runs:
+                out[:, at:at + 8 * count] = v[:, col:col + 8 * count]
+                col += 8 * count
+        return [row.tobytes() for row in out]
+
+
+def stamped_float64_template(frame_id: str, fields) -> MessageTemplate:
+    """A Header-first message whose body is float64 only (Imu, Vector3Stamped, WrenchStamped, AccelStamped).
+
+    Parameters
+    ----------
+    frame_id : str
+        ``header.frame_id``.
+    fields : sequence of int | sequence of float
+        The body in order: an int is that many varying float64 (a column
+        run of :meth:`MessageTemplate.encode`), a sequence fixed values
+        (e.g. an Imu covariance). ``sensor_msgs/Imu``: ``[4, cov, 3, cov, 3,
+        cov]``; ``geometry_msgs/Vector3Stamped``: ``[3]``;
+        ``geometry_msgs/WrenchStamped``: ``[6]`` (force, torque).
+    """
+    b = TemplateBuilder()
+    b.header(frame_id)
+    for f in fields:
+        b.values(f)
+    return b.template()
+
+
+def joint_state_template(frame_id: str, names) -> MessageTemplate:
+    """``sensor_msgs/JointState`` of fixed ``names``; columns: position, velocity, effort (n each)."""
+    b = TemplateBuilder()
+    b.header(frame_id)
+    b.u32(len(names))
+    for name in names:
+        b.string(name)
+    for _ in range(3):
+        b.sequence(len(names))
+    return b.template()
+
+
+def clock_template() -> MessageTemplate:
+    """``rosgraph_msgs/Clock`` (the stamp only)."""
+    b = TemplateBuilder()
+    b.stamp()
+    return b.template()
+
+
 class TFEncoder:
     """Serialize ``tf2_msgs/msg/TFMessage`` messages of one fixed list of edges.
 
@@ -87,20 +261,13 @@ class TFEncoder:
         self.children = tuple(children)
         if len(self.parents) != len(self.children):
             raise ValueError(f"{len(self.parents)} parent frames for {len(self.children)} child frames")
-        b = CdrBuilder()
+        b = TemplateBuilder()
         b.u32(len(self.children))
-        stamps, values = [], []
         for parent, child in zip(self.parents, self.children):
-            stamps.append(b.i32(0))
-            b.u32(0)  # nanosec, right after sec
-            b.string(parent)
+            b.header(parent)
             b.string(child)
-            values.append(b.f64(0.0))
-            for _ in range(6):  # translation y z, rotation x y z w: contiguous, all 8-aligned
-                b.f64(0.0)
-        self.template = np.frombuffer(b.bytes(), dtype=np.uint8)
-        self._stamp_at = np.array(stamps)
-        self._value_at = np.array(values)
+            b.values(7)  # translation x y z, rotation x y z w: contiguous, all 8-aligned
+        self._template = b.template()
 
     def encode(self, stamps_ns, translations, rotations) -> list[bytes]:
         """N serialized messages.
@@ -120,12 +287,4 @@ class TFEncoder:
         r = np.asarray(rotations, dtype=float).reshape(n, k, 4)
         if np.any(stamps < 0):
             raise ValueError("TF stamps must be >= 0 ns")
-        out = np.tile(self.template, (n, 1))
-        sec, nsec = np.divmod(stamps, NS)
-        stamp_bytes = np.stack([sec.astype("<i4"), nsec.astype("<u4").view("<i4")], axis=1).view(np.uint8)
-        value_bytes = np.ascontiguousarray(np.concatenate([t, r], axis=2), dtype="<f8").view(np.uint8)
-        value_bytes = value_bytes.reshape(n, k, 56)
-        for j in range(k):
-            out[:, self._stamp_at[j]:self._stamp_at[j] + 8] = stamp_bytes
-            out[:, self._value_at[j]:self._value_at[j] + 56] = value_bytes[:, j]
-        return [row.tobytes() for row in out]
+        return self._template.encode(stamps, np.concatenate([t, r], axis=2).reshape(n, 7 * k))
