@@ -41,6 +41,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
+from crane_twin.bag.encode import stamped_float64_template
 from crane_twin.comfort import ComfortEvaluator, STANDARDS, combine, comfort_scale
 from crane_twin.comfort.presets import LOCATIONS
 from crane_twin.cycle import CYCLE_END_S
@@ -145,10 +146,13 @@ class ComfortNode(Node):
                                                      qos_overriding_options=overridable()), Vector3Stamped())
                          for loc in self.locations}
         if self.publish_weighted:
+            # Published as CDR bytes from the evaluator's arrays (a template per
+            # location, crane_twin.bag.encode): ~1 µs a message to lay out,
+            # where rclpy's conversion of a message object cost ~30 µs.
             for loc in self.locations:
-                self._weighted[loc] = (self.create_publisher(Vector3Stamped, f"/crane/comfort/weighted/{loc}",
+                self._weighted[loc] = [self.create_publisher(Vector3Stamped, f"/crane/comfort/weighted/{loc}",
                                                              STREAM_QOS, qos_overriding_options=overridable()),
-                                       Vector3Stamped())
+                                       stamped_float64_template("", [3])]
         self.consumers = [c for c in ps.declare("consumers", ["recorder"], "nodes that record this node's "
                                                 "outputs: it announces itself only once its publishers "
                                                 "are matched with their subscriptions") if c]
@@ -191,7 +195,7 @@ class ComfortNode(Node):
         frame = cdr_frame_id(data)
         self._running[loc][1].header.frame_id = frame
         if loc in self._weighted:
-            self._weighted[loc][1].header.frame_id = frame
+            self._weighted[loc][1] = stamped_float64_template(frame, [3])
 
     # ------------------------------------------------------------ evaluation
     def _next_boundary(self):
@@ -241,12 +245,9 @@ class ComfortNode(Node):
             # next one; the report says what is missing (docs/ros.md).
             self._skip(block, stamps, error)
             return
-        for loc, (pub, msg) in self._weighted.items():
-            vec = msg.vector
-            for t, (x, y, z) in zip(stamps, weighted[loc].tolist()):
-                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, NS)
-                vec.x, vec.y, vec.z = x, y, z
-                pub.publish(msg)
+        for loc, (pub, template) in self._weighted.items():
+            for data in template.encode(stamps, weighted[loc]):
+                pub.publish(data)
 
     def _skip(self, block, stamps, error):
         """Leave out a block the evaluator refused: log, publish an ERROR diagnostic, remember for the report."""

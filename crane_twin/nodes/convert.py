@@ -15,11 +15,13 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from crane_twin.bag.encode import MessageTemplate, stamped_float64_template
+
 NS = 1_000_000_000
 
 __all__ = [
     "NS", "time_msg", "time_ns", "duration_msg", "duration_ns", "trajectory_msg", "trajectory_knots",
-    "imu_covariance", "ImuFiller", "joint_state_msg", "comfort_level", "diagnostic_status",
+    "imu_covariance", "imu_template", "ImuFiller", "joint_state_msg", "comfort_level", "diagnostic_status",
     "VECTOR_OFFSET", "cdr_stamped_vector", "cdr_frame_id",
 ]
 
@@ -149,6 +151,19 @@ def imu_covariance(variance: float) -> list:
         return [-1.0] + [0.0] * 8
     v = float(variance)
     return [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
+
+
+def imu_template(frame_id: str, orientation_var: float, angular_velocity_var: float,
+                 linear_acceleration_var: float) -> MessageTemplate:
+    """Serialized ``sensor_msgs/Imu`` of one sensor frame, N at a time.
+
+    Columns of :meth:`MessageTemplate.encode`: orientation (x, y, z, w),
+    angular velocity [rad/s], linear acceleration [m/s²]; the covariances
+    are fixed (:func:`imu_covariance` of each variance).
+    """
+    return stamped_float64_template(frame_id, [4, imu_covariance(orientation_var), 3,
+                                               imu_covariance(angular_velocity_var), 3,
+                                               imu_covariance(linear_acceleration_var)])
 
 
 class ImuFiller:

@@ -49,7 +49,8 @@ from crane_twin.cases import CASE_NAMES, DEFAULT_CASE, parse_case
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import CraneTwinError
 from crane_twin.nodes.runtime import reject_undeclared_parameters
-from crane_twin.nodes.convert import NS, ImuFiller, joint_state_msg, time_msg, trajectory_knots
+from crane_twin.bag.encode import clock_template, joint_state_template
+from crane_twin.nodes.convert import NS, imu_template, trajectory_knots
 from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
@@ -160,12 +161,17 @@ class SimulatorNode(Node):
         self._clock_period_ns = NS // self.clock_rate_hz
         self._next_clock_ns = self._clock_period_ns
 
+        # Every stream is published as CDR bytes laid out once
+        # (crane_twin.bag.encode.MessageTemplate, ~1 µs a message from numpy)
+        # instead of message objects that rclpy converts field by field: 21
+        # against 55 µs of CPU per Imu message on this machine.
         self._imu = []
         for loc in self.stream.locations:
             pub = self.create_publisher(Imu, imu_topic(loc), STREAM_QOS, qos_overriding_options=overridable())
-            self._imu.append((loc, ImuFiller(IMU_FRAME[loc], var["orientation_variance"],
-                                             var["angular_velocity_variance"],
-                                             var["linear_acceleration_variance"]), pub))
+            self._imu.append((loc, pub))
+        self._imu_templates = self._make_imu_templates(var)
+        self._joint_template = joint_state_template("", self.stream.coordinate_names)
+        self._clock_template = clock_template()
         self._joint_pub = self.create_publisher(JointState, "/crane/joint_states", STREAM_QOS,
                                                 qos_overriding_options=overridable())
         self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS, qos_overriding_options=overridable())
@@ -224,9 +230,9 @@ class SimulatorNode(Node):
             elif p.name.endswith("_variance"):
                 vals = {q: self.get_parameter(q).value for q in
                         ("orientation_variance", "angular_velocity_variance", "linear_acceleration_variance")}
+                templates = self._make_imu_templates(vals)
                 with self._lock:
-                    for _, filler, _ in self._imu:
-                        filler.set_covariances(*vals.values())
+                    self._imu_templates = templates
 
     # ------------------------------------------------------------ start-up and watchdog
     def _consumers_matched(self):
@@ -354,23 +360,37 @@ class SimulatorNode(Node):
             self.leads_ns.append(self.stream.time_ns - wall)
         return True
 
+    def _make_imu_templates(self, variances):
+        """One Imu template per location with the covariances of ``variances`` (the three parameters)."""
+        return {loc: imu_template(IMU_FRAME[loc], variances["orientation_variance"],
+                                  variances["angular_velocity_variance"],
+                                  variances["linear_acceleration_variance"])
+                for loc in self.stream.locations}
+
     def _publish(self, b):
-        acc = {loc: b.acceleration[loc].tolist() for loc in self.stream.locations}
-        gyr = {loc: b.angular_velocity[loc].tolist() for loc in self.stream.locations}
-        quat = {loc: b.orientation[loc].tolist() for loc in self.stream.locations}
-        for i, t in enumerate(b.accel_time_ns.tolist()):
-            for loc, filler, pub in self._imu:
-                pub.publish(filler.fill(t, acc[loc][i], gyr[loc][i], quat[loc][i]))
+        """Publish one block: per sample the four Imu, then joint states, viewers' topics, /clock.
+
+        Serialized a stream at a time from the block's arrays; published in
+        the order the messages had when each was built on its own.
+        """
+        imu = [(pub, self._imu_templates[loc].encode(b.accel_time_ns, np.hstack(
+                    [b.orientation[loc], b.angular_velocity[loc], b.acceleration[loc]])))
+               for loc, pub in self._imu]
+        for i in range(len(b.accel_time_ns)):
+            for pub, data in imu:
+                pub.publish(data[i])
         self.published["imu"] += len(b.accel_time_ns)
-        names = self.stream.coordinate_names
-        for t, q, qd, e in zip(b.joint_time_ns.tolist(), b.q.tolist(), b.qd.tolist(), b.effort.tolist()):
-            self._joint_pub.publish(joint_state_msg(names, t, q, qd, e))
+        if len(b.joint_time_ns):
+            for data in self._joint_template.encode(b.joint_time_ns, np.hstack([b.q, b.qd, b.effort])):
+                self._joint_pub.publish(data)
         self.published["joint_states"] += len(b.joint_time_ns)
         self.visuals.publish(b)
-        while self._next_clock_ns <= b.end_ns:
-            self._clock_pub.publish(Clock(clock=time_msg(self._next_clock_ns)))
-            self._next_clock_ns += self._clock_period_ns
-            self.published["clock"] += 1
+        if self._next_clock_ns <= b.end_ns:
+            ticks = np.arange(self._next_clock_ns, b.end_ns + 1, self._clock_period_ns, dtype=np.int64)
+            for data in self._clock_template.encode(ticks):
+                self._clock_pub.publish(data)
+            self._next_clock_ns += ticks.size * self._clock_period_ns
+            self.published["clock"] += ticks.size
 
     def _finish(self):
         self.state = "done"
