@@ -253,6 +253,24 @@ class McapSink:
         self.start_ns = log_time_ns if self.start_ns is None else min(self.start_ns, log_time_ns)
         self.end_ns = log_time_ns if self.end_ns is None else max(self.end_ns, log_time_ns)
 
+    def write_many(self, topic: str, messages, log_time_ns: int, publish_times_ns) -> None:
+        """Append messages of one topic that share a log time [ns]; as :meth:`write` each, checked once."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            self.write(topic, b"", 0, 0)  # the error naming the added topics
+        log_time_ns = _time_ns(log_time_ns, "log time", topic)
+        add = self._writer.add_message
+        for data, publish_time_ns in zip(messages, publish_times_ns):
+            if type(data) is not bytes or type(publish_time_ns) is not int or not 0 <= publish_time_ns < 2**64:
+                # the uncommon case: converted or refused one by one, as write does
+                self.write(topic, data, log_time_ns, publish_time_ns)
+                continue
+            add(channel, log_time_ns, data, publish_time_ns, 0)
+            self._topics[topic].message_count += 1
+        if messages:
+            self.start_ns = log_time_ns if self.start_ns is None else min(self.start_ns, log_time_ns)
+            self.end_ns = log_time_ns if self.end_ns is None else max(self.end_ns, log_time_ns)
+
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write an MCAP metadata record now (outside any chunk, so a kill keeps it)."""
         self._writer.add_metadata(name, dict(data))
@@ -379,6 +397,20 @@ class BagWriter:
             self._check_open()
             self._sink.write(topic, data, log_time_ns,
                              log_time_ns if publish_time_ns is None else publish_time_ns)
+            now = time.monotonic()
+            if now - self._last_flush >= self._flush_interval:
+                self._sink.flush()
+                self._last_flush = now
+
+    def write_many(self, topic: str, messages, log_time_ns: int, publish_times_ns) -> None:
+        """Append several serialized messages of ``topic`` with one log time [ns] (one lock, one check).
+
+        ``publish_times_ns``: one send time [ns] per message. What a
+        recorder took from one subscription in one pass.
+        """
+        with self._lock:
+            self._check_open()
+            self._sink.write_many(topic, messages, log_time_ns, publish_times_ns)
             now = time.monotonic()
             if now - self._last_flush >= self._flush_interval:
                 self._sink.flush()

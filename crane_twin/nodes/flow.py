@@ -35,7 +35,8 @@ from rclpy.exceptions import InvalidHandle
 from crane_twin.nodes.convert import NS, time_ns
 from crane_twin.nodes.qos import PROGRESS_QOS
 
-__all__ = ["PROGRESS_PREFIX", "progress_topic", "ProgressPublisher", "ProgressGate", "drain", "cdr_stamp_ns",
+__all__ = ["PROGRESS_PREFIX", "progress_topic", "ProgressPublisher", "ProgressGate", "drain", "take_all",
+           "cdr_stamp_ns",
            "publishers_matched", "PolledGroup", "Poller", "NodeThread"]
 
 #: Hidden (a token starting with "_"): internal flow control, not a data stream.
@@ -63,21 +64,28 @@ def cdr_stamp_ns(data: bytes) -> int:
     return sec * NS + nanosec
 
 
-def drain(subscription, handler):
-    """Call ``handler(msg, info)`` for every message queued on ``subscription``; return their number.
+def take_all(subscription) -> list:
+    """Every message queued on ``subscription``, as ``[(msg, info), ...]``.
 
     ``take_message`` on the subscription's handle, as the executor itself does.
     """
     handle = subscription.handle
     msg_type, raw = subscription.msg_type, subscription.raw
-    count = 0
+    taken = []
     with handle:
         while True:
-            taken = handle.take_message(msg_type, raw)
-            if taken is None:
-                return count
-            handler(taken[0], taken[1])
-            count += 1
+            one = handle.take_message(msg_type, raw)
+            if one is None:
+                return taken
+            taken.append(one)
+
+
+def drain(subscription, handler):
+    """Call ``handler(msg, info)`` for every message queued on ``subscription``; return their number."""
+    taken = take_all(subscription)
+    for msg, info in taken:
+        handler(msg, info)
+    return len(taken)
 
 
 class ProgressPublisher:
@@ -356,19 +364,30 @@ class Poller:
         """Start polling (once the owner is fully built: the handlers may use all of it)."""
         self._thread.start()
 
-    def subscribe(self, msg_type, topic, handler, qos, raw=True):
-        """A subscription whose messages go to ``handler(msg, info)`` at each poll."""
+    def subscribe(self, msg_type, topic, handler, qos, raw=True, batch=False):
+        """A subscription whose messages go to ``handler(msg, info)`` at each poll.
+
+        With ``batch``, ``handler(taken)`` gets all of a pass at once, a
+        non-empty list of ``(msg, info)`` (the recorder writes them with one
+        lock and one clock reading).
+        """
         sub = self.node.create_subscription(msg_type, topic, _never_called, qos, callback_group=self.group, raw=raw)
         with self.lock:
-            self._entries.append((sub, handler))
+            self._entries.append((sub, handler, batch))
         return sub
 
     def poll(self):
         """One pass: take everything queued, then ``after`` and ``every_pass``; the number taken."""
         with self.lock:
             taken = 0
-            for sub, handler in self._entries:
-                taken += drain(sub, handler)
+            for sub, handler, batch in self._entries:
+                if batch:
+                    messages = take_all(sub)
+                    if messages:
+                        handler(messages)
+                        taken += len(messages)
+                else:
+                    taken += drain(sub, handler)
             if taken and self._after is not None:
                 self._after()
             for call in self.every_pass:

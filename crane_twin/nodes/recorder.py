@@ -249,17 +249,23 @@ class RecorderNode(Node):
         stamped = topic in self.progress_topics
         derive = self._tf.add if topic == JOINT_STATES and self._tf is not None else None
 
-        def write(data, info):
+        def write(taken):
+            # All a pass took of this topic at once: one clock reading (the
+            # messages were taken within microseconds of each other) and one
+            # bag call; per message that cost ~5 µs of the recorder's ~15.
             if topic not in self._seen:
                 self._add_channel(topic)
             log_ns = self.get_clock().now().nanoseconds
-            self.bag.write(topic, data, log_ns, info["source_timestamp"])
+            self.bag.write_many(topic, [data for data, _ in taken], log_ns,
+                                [info["source_timestamp"] for _, info in taken])
             if stamped:
-                self._last[topic] = cdr_stamp_ns(data)
+                self._last[topic] = cdr_stamp_ns(taken[-1][0])
             if derive is not None:
-                derive(data, log_ns)
+                for data, _ in taken:
+                    derive(data, log_ns)
 
-        self._subs[topic] = self._poller.subscribe(message_class(type_name), topic, write, qos, raw=True)
+        self._subs[topic] = self._poller.subscribe(message_class(type_name), topic, write, qos, raw=True,
+                                                   batch=True)
 
     def _add_channel(self, topic):
         # The publishers' offered profiles, as rosbag2 stores them (known once a message arrived;
