@@ -177,7 +177,7 @@ class SimulatorNode(Node):
         self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS, qos_overriding_options=overridable())
         # The viewers' topics: robot model, TF (where tf2_msgs exists), markers (crane_twin.nodes.visuals).
         self.visuals = TwinVisuals(self, self.params, self.case, self.stream.locations, markers_rate_hz, marker_scale)
-        self._streams = [p for _, _, p in self._imu] + [self._joint_pub, self._clock_pub] + self.visuals.streams
+        self._streams = [p for _, p in self._imu] + [self._joint_pub, self._clock_pub] + self.visuals.streams
         self.create_subscription(JointTrajectory, "/crane/drive_setpoints", self._on_setpoints, SETPOINT_QOS)
         self.add_post_set_parameters_callback(self._after_set)
 
