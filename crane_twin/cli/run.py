@@ -44,6 +44,7 @@ from crane_twin.errors import ConfigError, CraneTwinError
 from crane_twin.outputs import check_target, new_staging, replace_directory
 from crane_twin.cli.options import number
 from crane_twin.model.precompile import announce_compile
+from crane_twin.study.domains import lease_domain, share_domain
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
 NODES = ("simulator", "recorder", "comfort", "trajectory")
@@ -303,25 +304,31 @@ def _spawning():
 
 @contextlib.contextmanager
 def ros_domain(domain_id=None):
-    """The run's ROS domain: ``(id, how chosen)``.
+    """The run's ROS domain: ``(id, how chosen, leased)``.
 
     ``domain_id`` (``--domain-id``) or a set ``ROS_DOMAIN_ID`` is the user's
-    choice (a domain shared on purpose, e.g. with live controllers); else a
-    free domain is leased for the run (:func:`crane_twin.study.domains.lease_domain`).
+    choice (a domain shared on purpose, e.g. with live controllers), marked
+    in use while the run lasts (:func:`crane_twin.study.domains.share_domain`);
+    else a free domain is leased for the run
+    (:func:`crane_twin.study.domains.lease_domain`), and ``leased`` is True:
+    no other crane-twin run on this host can be on it, so the nodes need not
+    wait for other runs' claims (:mod:`crane_twin.nodes.guard`).
     """
+    if domain_id is None:
+        given = os.environ.get("ROS_DOMAIN_ID", "").strip()
+        if given:
+            if not given.isdigit() or not DOMAIN_ID_MIN <= int(given) <= DOMAIN_ID_MAX:
+                raise ConfigError(f"ROS_DOMAIN_ID={given!r} is not a domain ID; allowed {DOMAIN_ID_MIN}.."
+                                  f"{DOMAIN_ID_MAX} (or leave it unset for a free one)")
+            domain_id, how = int(given), "ROS_DOMAIN_ID"
+    else:
+        domain_id, how = int(domain_id), "--domain-id"
     if domain_id is not None:
-        yield int(domain_id), "--domain-id"
+        with share_domain(domain_id):
+            yield domain_id, how, False
         return
-    given = os.environ.get("ROS_DOMAIN_ID", "").strip()
-    if given:
-        if not given.isdigit() or not DOMAIN_ID_MIN <= int(given) <= DOMAIN_ID_MAX:
-            raise ConfigError(f"ROS_DOMAIN_ID={given!r} is not a domain ID; allowed {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX}"
-                              " (or leave it unset for a free one)")
-        yield int(given), "ROS_DOMAIN_ID"
-        return
-    from crane_twin.study.domains import lease_domain
     with lease_domain() as leased:
-        yield leased, "leased: free on this host; set ROS_DOMAIN_ID or --domain-id to share one"
+        yield leased, "leased: free on this host; set ROS_DOMAIN_ID or --domain-id to share one", True
 
 
 def partial_folder(target: Path) -> Path:
@@ -336,11 +343,11 @@ def run(args) -> int:
     # First: from here on SIGINT/SIGTERM stop the run through one path.
     with _StopSignals() as signals:
         target = _check(args)
-        with ros_domain(args.domain_id) as (domain, how):
+        with ros_domain(args.domain_id) as (domain, how, leased):
             staging = new_staging(target)
             keep = partial_folder(target)
             try:
-                wall, names = _run_nodes(args, staging, target, keep, domain, how, signals)
+                wall, names = _run_nodes(args, staging, target, keep, (domain, how, leased), signals)
                 return _finish(args, staging, target, wall, names)
             except BaseException as error:
                 signals.stopping = True
@@ -348,12 +355,14 @@ def run(args) -> int:
                 raise
 
 
-def _run_nodes(args, staging, target, keep, domain, how, signals):
+def _run_nodes(args, staging, target, keep, ros, signals):
     """Start the nodes with their outputs in ``staging``, wait for the end, stop them all.
 
-    Returns the wall time [s] and the node names; raises RunError (a node
-    failed, --timeout) or KeyboardInterrupt (SIGINT/SIGTERM) after the stop.
+    ``ros`` is :func:`ros_domain`'s ``(id, how chosen, leased)``. Returns
+    the wall time [s] and the node names; raises RunError (a node failed,
+    --timeout) or KeyboardInterrupt (SIGINT/SIGTERM) after the stop.
     """
+    domain, how, leased = ros
     (staging / "logs").mkdir()
     base = nodes_config_path()
     overrides = node_overrides(args, staging)
@@ -375,7 +384,8 @@ def _run_nodes(args, staging, target, keep, domain, how, signals):
             argv = [sys.executable, "-m", f"crane_twin.nodes.{name}", "--ros-args", "--params-file", str(base)]
             for p in args.params:
                 argv += ["--params-file", str(p.resolve())]
-            for key, value in {**overrides[name], "run_id": run_id}.items():
+            guard = {"run_id": run_id, **({"settle_s": 0.0} if leased else {})}
+            for key, value in {**overrides[name], **guard}.items():
                 argv += ["-p", f"{key}:={_ros_value(value)}"]
             with _spawning():
                 children[name] = Child(name, argv, env, staging / "logs" / f"{name}.log",

@@ -16,11 +16,17 @@ stalling. Nothing in DDS prevents it, so every node checks, from its start:
   streams, the comfort node's outputs, the trajectory, a progress topic)
   that no claim explains within :data:`GRACE_S` (a node started by hand,
   another program): the node stops, naming the topic and the publishers.
-- **Settling.** :attr:`DomainGuard.ready` turns true :data:`SETTLE_S` after
-  the node was created (discovery and the latched claims arrive within it);
-  the nodes hold their first message on a shared topic (the trajectory, the
-  first progress announcement) until then, so a younger run stops before
-  anything of it reaches the older one.
+- **Settling.** :attr:`DomainGuard.ready` turns true ``settle_s`` (default
+  :data:`SETTLE_S`) after the node was created (discovery and the latched
+  claims arrive within it); the nodes hold their first message on a shared
+  topic (the trajectory, the first progress announcement) until then, so a
+  younger run stops before anything of it reaches the older one. Where no
+  other run can be on the domain there is nothing to wait for: ``crane-twin
+  run`` passes ``settle_s: 0`` when it leased its domain exclusively
+  (:func:`crane_twin.study.domains.lease_domain`; a run on a domain chosen
+  by hand holds it shared, :func:`crane_twin.study.domains.share_domain`,
+  so no lease is granted beside it, and discovery is limited to this host).
+  The hold was 1.5 s of every run's start-up, most of it.
 
 A node without a ``run_id`` (``ros2 run``, a test) publishes no claim and
 ignores claims; the second-publisher check still applies.
@@ -75,11 +81,14 @@ def _domain() -> str:
 
 
 def declare_guard(node, params, owned):
-    """Declare the node's ``run_id`` parameter on ``params`` (a ParameterSet) and return its guard."""
+    """Declare the node's ``run_id`` and ``settle_s`` parameters on ``params`` (a ParameterSet); its guard."""
     run_id = params.declare("run_id", "", "identity of the crane-twin run this node belongs to (set by "
                             "crane-twin run: run-<start ns>-<pid>); on a domain shared with another run the "
                             "younger run's nodes stop; empty: no run claim (the second-publisher check stays)")
-    return DomainGuard(node, run_id, owned)
+    settle_s = params.declare("settle_s", SETTLE_S, "wall time after start before the node publishes on a "
+                              "shared topic, for another run's claims to arrive [s]; 0 where no other run can "
+                              "be on the domain (crane-twin run on a leased domain)", float_range=(0.0, 60.0))
+    return DomainGuard(node, run_id, owned, settle_s)
 
 
 class DomainGuard:
@@ -92,12 +101,15 @@ class DomainGuard:
         The node's run (``""``: no claims).
     owned : sequence of str
         Topics this node publishes and nobody else may.
+    settle_s : float
+        Wall time after creation before :attr:`ready` [s].
     """
 
-    def __init__(self, node, run_id, owned):
+    def __init__(self, node, run_id, owned, settle_s=SETTLE_S):
         self.node = node
         self.run_id = run_id
         self.owned = tuple(owned)
+        self.settle_s = float(settle_s)
         self._created = time.monotonic()
         self._crowded_since = {}
         self._younger_seen = None  # monotonic time a claim of a younger run was last seen
@@ -112,7 +124,7 @@ class DomainGuard:
     @property
     def ready(self) -> bool:
         """Past the settling time: claims of an older run would have arrived."""
-        return time.monotonic() - self._created >= SETTLE_S
+        return time.monotonic() - self._created >= self.settle_s
 
     def _on_claim(self, msg):
         try:

@@ -49,11 +49,10 @@ def lease_domain(base=None, lock_dir=None):
     base = default_base() if base is None else int(base)
     if not DOMAIN_MIN <= base <= DOMAIN_MAX:
         raise ConfigError(f"--domain-base {base} out of range; allowed {DOMAIN_MIN}..{DOMAIN_MAX}")
-    lock_dir = Path(lock_dir or tempfile.gettempdir())
     span = DOMAIN_MAX - DOMAIN_MIN + 1
     for k in range(span):
         domain = DOMAIN_MIN + (base - DOMAIN_MIN + k) % span
-        handle = open(lock_dir / f"crane_twin_domain_{domain}.lock", "a")
+        handle = open(_lock_file(lock_dir, domain), "a")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -66,3 +65,36 @@ def lease_domain(base=None, lock_dir=None):
             handle.close()
         return
     raise ConfigError(f"no free ROS domain ID in {DOMAIN_MIN}..{DOMAIN_MAX}: every one is leased")
+
+
+def _lock_file(lock_dir, domain):
+    return Path(lock_dir or tempfile.gettempdir()) / f"crane_twin_domain_{domain}.lock"
+
+
+@contextlib.contextmanager
+def share_domain(domain, lock_dir=None):
+    """Mark ``domain`` as in use (a shared lock) for a ``with`` block, so that :func:`lease_domain` skips it.
+
+    For a run on a domain chosen by hand: several such runs may share it
+    (that is what the domain guard is for), but no run leases it beside
+    them and takes it for its own. Yields True if the mark is held; False
+    if the domain is leased already (the caller, e.g. a study, leased it
+    for this very run) or the lock file cannot be opened.
+    """
+    try:
+        handle = open(_lock_file(lock_dir, domain), "a")
+    except OSError:
+        yield False
+        return
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+    finally:
+        handle.close()
