@@ -1,100 +1,271 @@
-"""Benchmark of ``crane-twin run``: wall time and real-time factor of the ROS
-twin (all four nodes, DDS, recording) beside the in-process ``simulate``
-measured in the same run, and the ``--real-time`` lag p50/p99.
+"""Benchmark of ``crane-twin run`` against ``crane-twin simulate``: CPU, wall time, start-up, real time.
 
-    .venv/bin/python benchmarks/bench_run.py [--duration 13] [--real-time-duration 13] [--case D1-F2-d20-F]
+    .venv/bin/python benchmarks/bench_run.py [--duration 14] [--real-time-duration 14] [--case D1-F2-d20-F]
+                                             [--repeat 2] [--baseline /path/to/other/checkout]
 
-Figures:
-- ``simulate``: wall time of the in-process run (model set-up excluded, as
-  ``simulate`` reports it) and its real-time factor;
-- ``run``: wall time of the whole ``crane-twin run`` command (interpreter
-  and node start-up, discovery, the cycle, shutdown, report) and the
-  simulator node's own integration phase (first to last block, i.e. with
-  every message published, recorded and evaluated), each with its real-time
-  factor (simulated seconds per wall second);
-- ``--real-time``, once as by default (the pacing thread at SCHED_FIFO 50)
-  and once with normal scheduling (as on a machine that refuses it):
-  |simulation - wall time| at its two extremes in each 4 ms block (just
-  before a publication, behind; just after it, ahead), p50 / p99 / max [ms].
+One invocation prints, for this checkout (and, with ``--baseline``, for
+another checkout run through ``PYTHONPATH`` in the same session, rounds
+alternating, with the ratios):
+
+- CPU per simulated second [CPU-s/s] of ``crane-twin simulate`` (the whole
+  command, start-up included) and of ``crane-twin run`` (the whole command:
+  the CLI and its four node processes, from the kernel's rusage of the
+  waited-for children), and of each node (its own exit line in
+  ``DIR/logs/<node>.log``), with the run's CPU as a multiple of simulate's.
+  CPU-seconds, unlike wall time, hardly change when other work shares the
+  cores, so they compare under load;
+- the wall time of the whole ``crane-twin run`` and the start-up to the
+  first integrated block (from the command's start to the simulator's
+  "integrating" log line);
+- ``--real-time`` runs, idle and beside a busy core (a ``while True: pass``
+  child, pinned to the last CPU unless ``--busy-unpinned``), each with a
+  foreign rclpy controller (an ordinary node, callbacks in ``rclpy.spin``,
+  reliable depth 10) subscribing to ``/crane/seat/imu`` and
+  ``/crane/joint_states``: the run's own lag report (|sim - wall| p50 / p99
+  / max) and what the controller received, as a share of the published
+  rates (1 kHz, 100 Hz) per whole wall second of the integration phase
+  (worst second and median).
 """
 import argparse
 import json
 import os
 import platform
+import re
+import signal
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
+EXIT_LINE = re.compile(r"\[(\w+)\] exit (-?\d+): ([\d.]+) s wall, ([\d.]+) s user \+ ([\d.]+) s system")
+LOG_TIME = re.compile(r"\[(\d+\.\d+)\] \[simulator\]: consumers matched, integrating")
+
+CONTROLLER = r'''
+import json, signal, sys, time
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from sensor_msgs.msg import Imu, JointState
+out = sys.argv[1]
+rclpy.init()
+node = rclpy.create_node("bench_controller")
+stamps = {"imu": [], "joint_states": []}
+def counter(key):
+    arrivals = stamps[key]
+    def callback(msg):
+        arrivals.append(time.time())
+    return callback
+node.create_subscription(Imu, "/crane/seat/imu", counter("imu"), 10)
+node.create_subscription(JointState, "/crane/joint_states", counter("joint_states"), 10)
+print("ready", flush=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+finally:
+    with open(out, "w") as f:
+        json.dump(stamps, f)
+    node.destroy_node()
+    rclpy.try_shutdown()
+'''
 
 
-def run_twin(out, case, duration, real_time=False, priority=None):
-    args = [sys.executable, "-c", CLI, "run", "--case", case, "--out", str(out), "--duration", str(duration), "--quiet"]
-    if real_time:
-        args.append("--real-time")
-    if priority is not None:
-        params = Path(out).with_suffix(".params.yaml")
-        params.write_text(f"simulator:\n  ros__parameters:\n    real_time_priority: {priority}\n")
-        args += ["--params", str(params)]
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
+def env_for(tree, domain=None):
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(tree))
+    if domain is not None:
+        env["ROS_DOMAIN_ID"] = str(domain)
+    return env
+
+
+def timed(args, env, cwd):
+    """Run a command; (wall [s], CPU [s] of it and its waited-for descendants, stderr)."""
     t0 = time.perf_counter()
-    result = subprocess.run(args, capture_output=True, text=True, env=env)
+    proc = subprocess.Popen(args, env=env, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    err = proc.stderr.read()
+    _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
-    if result.returncode != 0:
-        sys.exit(f"crane-twin run failed ({result.returncode}):\n{result.stderr[-3000:]}")
-    stats = json.loads((Path(out) / "logs" / "simulator_stats.json").read_text())
-    return wall, stats
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        sys.exit(f"{' '.join(args[3:6])} failed ({proc.returncode}):\n{err[-3000:]}")
+    return wall, usage.ru_utime + usage.ru_stime, err
+
+
+def node_cpu(logs: Path) -> dict:
+    """CPU [s] of each node from its exit line."""
+    out = {}
+    for log in sorted(logs.glob("*.log")):
+        for m in EXIT_LINE.finditer(log.read_text(errors="replace")):
+            out[m.group(1)] = float(m.group(4)) + float(m.group(5))
+    return out
+
+
+def first_block_unix(logs: Path):
+    m = LOG_TIME.search((logs / "simulator.log").read_text(errors="replace"))
+    return float(m.group(1)) if m else None
+
+
+def simulate_cpu(tree, case, duration, out):
+    wall, cpu, _ = timed([sys.executable, "-c", CLI, "simulate", case, "--quiet", "--duration", str(duration),
+                          "--out", str(out)], env_for(tree), cwd=tree)
+    return {"wall_s": wall, "cpu_s": cpu}
+
+
+def run_fast(tree, case, duration, out):
+    t_start = time.time()
+    wall, cpu, _ = timed([sys.executable, "-c", CLI, "run", "--case", case, "--out", str(out), "--duration",
+                          str(duration), "--quiet"], env_for(tree), cwd=tree)
+    first = first_block_unix(out / "logs")
+    stats = json.loads((out / "logs" / "simulator_stats.json").read_text())
+    return {"wall_s": wall, "cpu_s": cpu, "nodes": node_cpu(out / "logs"),
+            "startup_s": None if first is None else first - t_start, "integration_s": stats["wall_s"]}
+
+
+def busy_process(pinned):
+    def pin():
+        if pinned:
+            os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
+    return subprocess.Popen([sys.executable, "-c", "while True: pass"], preexec_fn=pin)
+
+
+def share_per_second(arrivals, rate_hz, t0, t1):
+    """Received messages per whole wall second in [t0, t1) as a share of ``rate_hz``: (worst, median)."""
+    n = int(t1 - t0)
+    if n < 1:
+        return None, None
+    counts = [0] * n
+    for t in arrivals:
+        k = int(t - t0)
+        if 0 <= k < n:
+            counts[k] += 1
+    shares = [c / rate_hz for c in counts]
+    return min(shares), statistics.median(shares)
+
+
+def run_real_time(tree, case, duration, out, domain, busy=None):
+    """One --real-time run with the foreign controller (and a busy core if ``busy`` is not None)."""
+    ctl_out = out.with_suffix(".controller.json")
+    env = env_for(tree, domain)
+    controller = subprocess.Popen([sys.executable, "-c", CONTROLLER, str(ctl_out)], env=env, cwd=tree,
+                                  stdout=subprocess.PIPE, text=True)
+    controller.stdout.readline()  # "ready"
+    hog = busy_process(busy) if busy is not None else None
+    try:
+        wall, cpu, _ = timed([sys.executable, "-c", CLI, "run", "--case", case, "--out", str(out), "--duration",
+                              str(duration), "--quiet", "--real-time", "--domain-id", str(domain)], env, cwd=tree)
+    finally:
+        if hog is not None:
+            hog.kill()
+            hog.wait()
+        controller.send_signal(signal.SIGINT)
+        controller.wait(timeout=30)
+    stats = json.loads((out / "logs" / "simulator_stats.json").read_text())
+    got = json.loads(ctl_out.read_text())
+    first = first_block_unix(out / "logs")
+    # The integration phase in wall time: from the first block to its end (the
+    # stats' wall_s counts from the anchor after the first block).
+    t0 = first if first is not None else min(got["imu"], default=0.0)
+    t1 = t0 + stats["wall_s"]
+    imu = share_per_second(got["imu"], 1000.0, t0 + 0.5, t1)
+    js = share_per_second(got["joint_states"], 100.0, t0 + 0.5, t1)
+    return {"wall_s": wall, "cpu_s": cpu, "lag": stats["lag"], "nodes": node_cpu(out / "logs"),
+            "imu": imu, "joint_states": js, "received": {k: len(v) for k, v in got.items()},
+            "published": stats["published"], "refused": "refused" in (out / "logs" / "simulator.log").read_text()}
+
+
+def fmt(x, spec=".2f"):
+    return "-" if x is None else format(x, spec)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", default="D1-F2-d20-F")
-    parser.add_argument("--duration", type=float, default=13.0, help="simulated time [s] (the 13 s cycle)")
-    parser.add_argument("--real-time-duration", type=float, default=13.0, help="simulated time of the --real-time run [s]; 0 skips it")
+    parser.add_argument("--duration", type=float, default=14.0, help="simulated time [s] (crane-twin run's default)")
+    parser.add_argument("--real-time-duration", type=float, default=14.0,
+                        help="simulated time of each --real-time run [s]; 0 skips them")
+    parser.add_argument("--repeat", type=int, default=2, help="rounds of the CPU measurement")
+    parser.add_argument("--baseline", type=Path, help="another checkout of crane_twin to measure beside this one")
+    parser.add_argument("--busy-unpinned", action="store_true", help="do not pin the busy loop to one CPU")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS domain of the --real-time runs (shared with the controller); "
+                             "default 20 + pid % 80")
     args = parser.parse_args()
+    here = Path(__file__).resolve().parents[1]
+    trees = {"this": here}
+    if args.baseline:
+        trees["baseline"] = args.baseline.resolve()
+    domain = args.domain_id if args.domain_id is not None else 20 + os.getpid() % 80
+    started = datetime.now(timezone.utc)
+    load0 = os.getloadavg()
 
-    from crane_twin.model.parameters import load_parameters
-    from crane_twin.model.simulator import simulate
-    params = load_parameters()
-    simulate(params, args.case, duration_s=0.01)  # load the compiled kernel once
-    t0 = time.perf_counter()
-    ref = simulate(params, args.case, duration_s=args.duration)
-    sim_wall_total = time.perf_counter() - t0
-    sim_wall = ref.stats["wall_s"]
-
+    results = {name: {"simulate": [], "run": [], "rt": {}} for name in trees}
     with tempfile.TemporaryDirectory() as tmp:
-        wall, stats = run_twin(Path(tmp) / "fast", args.case, args.duration)
-        counts = stats["published"]
-        rt = []
+        tmp = Path(tmp)
+        for r in range(args.repeat):
+            for name, tree in trees.items():
+                results[name]["simulate"].append(simulate_cpu(tree, args.case, args.duration, tmp / f"{name}-sim{r}"))
+                results[name]["run"].append(run_fast(tree, args.case, args.duration, tmp / f"{name}-run{r}"))
         if args.real_time_duration > 0:
-            # The default (the pacing thread at SCHED_FIFO 50, which needs
-            # CAP_SYS_NICE) and normal scheduling, as without that right.
-            for label, priority in (("SCHED_FIFO 50 (default)", None), ("normal scheduling", 0)):
-                out = Path(tmp) / f"rt{len(rt)}"
-                rt_wall, rt_stats = run_twin(out, args.case, args.real_time_duration, real_time=True,
-                                             priority=priority)
-                refused = "refused" in (out / "logs" / "simulator.log").read_text()
-                rt.append((label + (" - refused here, ran normal" if refused else ""), rt_wall, rt_stats))
+            for label, busy in (("idle", None), ("busy core", not args.busy_unpinned)):
+                for name, tree in trees.items():
+                    results[name]["rt"][label] = run_real_time(tree, args.case, args.real_time_duration,
+                                                               tmp / f"{name}-rt-{label.replace(' ', '')}",
+                                                               domain, busy)
 
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end; "
-          f"case {args.case}, {args.duration:g} s simulated")
-    print(f"{'':44s} {'wall [s]':>9s} {'real-time factor':>17s}")
-    print(f"{'simulate (in-process, integration)':44s} {sim_wall:9.2f} {args.duration / sim_wall:17.2f}")
-    print(f"{'simulate (in-process, with set-up)':44s} {sim_wall_total:9.2f} {args.duration / sim_wall_total:17.2f}")
-    print(f"{'crane-twin run (whole command)':44s} {wall:9.2f} {args.duration / wall:17.2f}")
-    print(f"{'crane-twin run (simulator integration phase)':44s} {stats['wall_s']:9.2f} {stats['real_time_factor']:17.2f}")
-    print(f"published by the simulator: {counts} (+ comfort: weighted 4 x {counts['imu']}, diagnostics)")
-    for label, rt_wall, rt_stats in rt:
-        lag = rt_stats["lag"]
-        print(f"--real-time {args.real_time_duration:g} s, {label}: whole command {rt_wall:.2f} s wall, "
-              f"integration {rt_stats['wall_s']:.2f} s; |sim - wall| p50 {lag['p50_ms']:.3f} ms, "
-              f"p99 {lag['p99_ms']:.3f} ms, max {lag['max_ms']:.3f} ms over {lag['blocks']} blocks of "
-              f"{lag['block_ms']:g} ms, {lag['blocks_over_5ms']} beyond 5 ms "
-              f"(behind before a publication p99 {lag['behind']['p99_ms']:.3f} ms; "
-              f"ahead after it max {lag['ahead']['max_ms']:.3f} ms)")
+    d = args.duration
+    print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}; {started:%Y-%m-%d %H:%M} UTC; load average {load0[0]:.2f} at the "
+          f"start, {os.getloadavg()[0]:.2f} at the end; case {args.case}, {d:g} s simulated, {args.repeat} rounds")
+    print("\nCPU per simulated second [CPU-s/s] (median of the rounds; every node's own exit line)")
+    cols = list(trees)
+    header = f"{'':34s}" + "".join(f"{c:>12s}" for c in cols) + ("   this/baseline" if len(cols) == 2 else "")
+    print(header)
+
+    def med(values):
+        values = [v for v in values if v is not None]
+        return statistics.median(values) if values else None
+
+    rows = []
+    rows.append(("simulate (whole command)", {c: med([s["cpu_s"] for s in results[c]["simulate"]]) / d for c in cols}))
+    rows.append(("run (whole command, all processes)", {c: med([s["cpu_s"] for s in results[c]["run"]]) / d for c in cols}))
+    for node in ("simulator", "recorder", "comfort", "trajectory"):
+        rows.append((f"  {node}", {c: (lambda v: None if v is None else v / d)(
+            med([s["nodes"].get(node) for s in results[c]["run"]])) for c in cols}))
+    rows.append(("run / simulate [x]", {c: rows[1][1][c] / rows[0][1][c] for c in cols}))
+    rows.append(("run wall time [s]", {c: med([s["wall_s"] for s in results[c]["run"]]) for c in cols}))
+    rows.append(("start-up to first block [s]", {c: med([s["startup_s"] for s in results[c]["run"]]) for c in cols}))
+    rows.append(("integration phase [s]", {c: med([s["integration_s"] for s in results[c]["run"]]) for c in cols}))
+    for label, values in rows:
+        line = f"{label:34s}" + "".join(f"{fmt(values[c], '.3f'):>12s}" for c in cols)
+        if len(cols) == 2 and values["this"] is not None and values["baseline"]:
+            line += f"   {values['this'] / values['baseline']:.2f}x"
+        print(line)
+    for c in cols:
+        print(f"  rounds ({c}): run CPU " + ", ".join(f"{s['cpu_s'] / d:.3f}" for s in results[c]["run"])
+              + "; wall " + ", ".join(f"{s['wall_s']:.2f}" for s in results[c]["run"]))
+
+    if args.real_time_duration > 0:
+        print(f"\n--real-time, {args.real_time_duration:g} s, with a foreign controller (reliable depth 10) on "
+              f"/crane/seat/imu and /crane/joint_states; busy core: `while True: pass`"
+              f"{' unpinned' if args.busy_unpinned else ' pinned to the last CPU'}")
+        print(f"{'':22s} {'p50 ms':>7s} {'p99 ms':>7s} {'max ms':>7s} {'>5ms':>5s} {'CPU-s/s':>8s}"
+              f" {'Imu worst/median s':>19s} {'joints worst/median':>20s}")
+        for label in results[cols[0]]["rt"]:
+            for c in cols:
+                r = results[c]["rt"][label]
+                lag = r["lag"]
+                print(f"{c + ', ' + label:22s} {lag['p50_ms']:7.3f} {lag['p99_ms']:7.3f} {lag['max_ms']:7.3f} "
+                      f"{lag['blocks_over_5ms']:5d} {r['cpu_s'] / args.real_time_duration:8.3f} "
+                      f"{fmt(r['imu'][0] and 100 * r['imu'][0], '.1f'):>9s}/{fmt(r['imu'][1] and 100 * r['imu'][1], '.1f'):<6s} % "
+                      f"{fmt(r['joint_states'][0] and 100 * r['joint_states'][0], '.1f'):>9s}/"
+                      f"{fmt(r['joint_states'][1] and 100 * r['joint_states'][1], '.1f'):<6s} %"
+                      + ("  (SCHED_FIFO refused)" if r["refused"] else ""))
+                print(f"{'':22s} received {r['received']} of published {r['published']}; nodes' CPU [s] "
+                      + ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["nodes"].items())))
+    print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
+
 
 if __name__ == "__main__":
     main()
