@@ -2,12 +2,13 @@
 # `crane-twin run` passes this file to every node, then the file given with
 # --params, then its own command-line choices (case, duration, output paths).
 # Standalone: `ros2 run crane_twin simulator --ros-args --params-file config/nodes.yaml`.
-# The values equal the nodes' built-in defaults (checked by test/test_nodes.py),
-# except use_sim_time: the file makes the recorder follow /clock (its log times
-# are simulation time, as `ros2 bag record --use-sim-time`). The trajectory and
-# comfort nodes take their times from the data (header stamps), so they leave
-# it off: following /clock would wake each of them 100 times a second for
-# nothing, which costs a real-time run CPU it needs (docs/ros.md).
+# The values equal the nodes' built-in defaults (checked by test/test_nodes.py).
+# No node sets use_sim_time: the recorder's log times are simulation time all
+# the same (log_time: clock, the /clock it records, as `ros2 bag record
+# --use-sim-time` stamps), and the trajectory and comfort nodes take their
+# times from the data (header stamps). Following /clock through rclpy's time
+# source would wake each node 100 times a second for nothing, which costs CPU
+# (docs/ros.md).
 simulator:
   ros__parameters:
     case: D1-F2-d20-F
@@ -61,5 +62,5 @@ recorder:
     poll_period_s: 0.005
     case: D1-F2-d20-F
     crane_config: ""
+    log_time: clock              # log times: the latest /clock recorded (simulation time)
     derive_tf: auto              # /tf + /tf_static from /crane/joint_states when tf2_msgs is missing (pip-only)
-    use_sim_time: true

@@ -272,3 +272,27 @@ def test_recorder_discovers_foreign_topics_with_their_qos(tmp_path):
     offered = parse_qos_yaml(reader.channel_metadata("/foreign/chatter")["offered_qos_profiles"])
     # (DDS discovery carries no history depth: rosbag2 records 0 there too)
     assert offered[0]["durability"] == "transient_local" and offered[0]["reliability"] == "reliable"
+
+
+def test_published_bytes_are_what_rclpy_serializes_of_the_same_message(runs):
+    """The simulator's and comfort node's template bytes, recorded raw, equal rclpy's serialization of
+    the decoded message (every message of each stream; alignment gaps aside, which rmw leaves as its
+    buffer held them) and hold the in-process run's values bit for bit."""
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, JointState
+
+    reader = open_bag(runs[0] / "run.mcap")
+    types = {"/clock": Clock, "/crane/joint_states": JointState,
+             **{f"/crane/{loc}/imu": Imu for loc in LOCATIONS},
+             **{f"/crane/comfort/weighted/{loc}": Vector3Stamped for loc in LOCATIONS}}
+    seen = dict.fromkeys(types, 0)
+    for topic, _type, data, _log in reader.messages(list(types)):
+        theirs = serialize_message(deserialize_message(data, types[topic]))
+        assert len(theirs) == len(data), topic
+        differ = np.flatnonzero(np.frombuffer(theirs, np.uint8) != np.frombuffer(data, np.uint8))
+        # only padding may differ: ours is zero there
+        assert not np.frombuffer(data, np.uint8)[differ].any(), (topic, differ)
+        seen[topic] += 1
+    assert all(seen.values()), seen

@@ -4,9 +4,16 @@ Messages are taken serialized (``raw=True``) and written unchanged through
 :class:`crane_twin.bag.BagWriter` (profile ``ros2``, ``ros2msg`` schemas,
 ``cdr``, ``offered_qos_profiles`` of the publishers per channel, the
 rosbag2 metadata record, and our ``crane_twin`` record: case, full
-parameter set, package version). Log time is the node's clock (simulation
-time with ``use_sim_time``, as ``ros2 bag record --use-sim-time``), publish
-time the DDS source timestamp.
+parameter set, package version). Publish time is the DDS source timestamp.
+Log time (parameter ``log_time``): ``clock``, the latest ``/clock`` the
+recorder has taken (simulation time, what ``ros2 bag record
+--use-sim-time`` stamps; 0 before the first), read from the ``/clock``
+messages it records, which each poller pass takes before the other topics;
+``node``, the node's own clock (wall time, or simulation time with
+``use_sim_time``). Why not ``use_sim_time``: rclpy's time source takes
+``/clock`` through the executor, a wake-up per message (100 per second of
+simulation), which cost the recorder ~0.4 CPU-s per 14 s run here, a sixth
+of its CPU after the other cuts.
 
 Topics: the ``topics`` list (types of the twin's own topics are known; any
 other is looked up in the graph), plus, with ``discover: true``, every
@@ -76,6 +83,8 @@ if tf2_msgs_available():
 LATCHED_TOPICS = ("/crane/drive_setpoints", "/crane/comfort/report", "/robot_description", TF_STATIC_TOPIC)
 JOINT_STATES = "/crane/joint_states"
 DERIVE_TF = ("auto", "on", "off")
+LOG_TIMES = ("clock", "node")
+CLOCK = "/clock"
 #: Streams whose header stamps measure the recorder's progress.
 PROGRESS_TOPICS = ["/clock", "/crane/joint_states", *[f"/crane/{loc}/imu" for loc in _LOCS],
                    *[f"/crane/comfort/weighted/{loc}" for loc in _LOCS]]
@@ -130,6 +139,10 @@ class RecorderNode(Node):
         self.crane_config = ps.declare("crane_config", "", "crane parameter file, for the metadata record")
         self.parameter_files = [f for f in ps.declare("parameter_files", [""], "node parameter files of "
                                                       "the run, copied into the metadata record") if f]
+        self.log_time = ps.declare("log_time", "clock", "log time of the messages: clock (the latest /clock "
+                                   "recorded, simulation time; the node's clock if /clock is not recorded) or "
+                                   "node (the node's clock: wall time, or simulation time with use_sim_time)",
+                                   check=lambda n, v: check_choice(n, v, LOG_TIMES))
         self.derive_tf = ps.declare("derive_tf", "auto", "write /tf and /tf_static computed from "
                                     "/crane/joint_states: auto (when tf2_msgs is not importable, so no live "
                                     "TF exists), on, off", check=lambda n, v: check_choice(n, v, DERIVE_TF))
@@ -195,7 +208,11 @@ class RecorderNode(Node):
         self._last = {}
         self._seen = set()
         self._poller = Poller(self, self.poll_period_s, after=self._acknowledge, ready=lambda: self.guard.ready)
-        for topic in self.topic_list:
+        #: Log time from the recorded /clock [ns] (None: the node's clock).
+        self._clock_ns = 0 if self.log_time == "clock" and CLOCK in self.topic_list else None
+        # /clock first: each pass takes it before the other topics, so their
+        # messages get the newest simulation time (RUN_TOPICS lists it first).
+        for topic in sorted(self.topic_list, key=lambda t: t != CLOCK):
             if topic in RUN_TOPICS:
                 self._subscribe(topic, RUN_TOPICS[topic])
         self.progress = ProgressPublisher(self)
@@ -255,7 +272,18 @@ class RecorderNode(Node):
             # bag call; per message that cost ~5 µs of the recorder's ~15.
             if topic not in self._seen:
                 self._add_channel(topic)
-            log_ns = self.get_clock().now().nanoseconds
+            if self._clock_ns is None:
+                log_ns = self.get_clock().now().nanoseconds
+            elif topic == CLOCK:
+                # Each /clock message at its own time, as rclpy's time source would have
+                # set the clock to it the moment it arrived; the others at the newest.
+                for data, info in taken:
+                    self._clock_ns = max(self._clock_ns, cdr_stamp_ns(data))
+                    self.bag.write(topic, data, self._clock_ns, info["source_timestamp"])
+                self._last[topic] = cdr_stamp_ns(taken[-1][0])
+                return
+            else:
+                log_ns = self._clock_ns
             self.bag.write_many(topic, [data for data, _ in taken], log_ns,
                                 [info["source_timestamp"] for _, info in taken])
             if stamped:
