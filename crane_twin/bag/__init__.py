@@ -8,16 +8,33 @@ No rclpy here: ``crane-twin analyze`` reads bags without a ROS graph.
 - :func:`read_vectors` decodes Imu / AccelStamped / Vector3Stamped topics
   into numpy arrays at once.
 - :func:`recover_bag` rewrites a damaged file as a valid, indexed MCAP.
-"""
-from .cdr import SUPPORTED_TYPES, Vectors, read_vectors
-from .msgdefs import message_definition, normalize_type_name, type_hash
-from .reader import BagReader, open_bag
-from .recover import recover_bag
-from .rosbag2_meta import qos_profile_dict, qos_profiles_yaml
-from .writer import CRANE_TWIN_RECORD, ROSBAG2_RECORD, BagWriter
 
-__all__ = [
-    "BagReader", "BagWriter", "CRANE_TWIN_RECORD", "ROSBAG2_RECORD", "SUPPORTED_TYPES",
-    "Vectors", "message_definition", "normalize_type_name", "open_bag", "qos_profile_dict",
-    "qos_profiles_yaml", "read_vectors", "recover_bag", "type_hash",
-]
+The names below are loaded on first use (PEP 562): the nodes that only
+serialize messages (:mod:`crane_twin.bag.encode`) then start without the
+mcap reader and writer, ~0.15 CPU-s of every such process here.
+"""
+import importlib
+
+_WHERE = {
+    "SUPPORTED_TYPES": "cdr", "Vectors": "cdr", "read_vectors": "cdr",
+    "message_definition": "msgdefs", "normalize_type_name": "msgdefs", "type_hash": "msgdefs",
+    "BagReader": "reader", "open_bag": "reader",
+    "recover_bag": "recover",
+    "qos_profile_dict": "rosbag2_meta", "qos_profiles_yaml": "rosbag2_meta",
+    "CRANE_TWIN_RECORD": "writer", "ROSBAG2_RECORD": "writer", "BagWriter": "writer",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__
