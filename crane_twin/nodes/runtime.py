@@ -59,13 +59,16 @@ def run_node(factory, name, args=None) -> int:
     node = None
     code = 0
     try:
+        # The executor before the node: built after it, a SIGTERM landing in
+        # between (rclpy shuts the context down) made its constructor fail
+        # half-way, and its __del__ printed a traceback beside a clean stop.
+        executor = SingleThreadedExecutor()
         node = factory()
         # What start-up allocated (imports, the model, the filters) lives as
         # long as the node; frozen out of the collector, it is not scanned
         # again by every full collection (tens of ms that stop all threads).
         gc.collect()
         gc.freeze()
-        executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not getattr(node, "finished", False):
             executor.spin_once(timeout_sec=0.2)
