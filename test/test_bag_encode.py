@@ -21,7 +21,8 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from crane_twin.bag import BagWriter, open_bag  # noqa: E402
 from crane_twin.bag.encode import (clock_template, joint_state_template,  # noqa: E402
                                    stamped_float64_template)
-from crane_twin.nodes.convert import ImuFiller, imu_template, joint_state_msg, time_msg  # noqa: E402
+from crane_twin.nodes.convert import (ImuFiller, imu_template, joint_state_msg, time_msg,  # noqa: E402
+                                     wrench_template)
 
 FRAMES = ["", "a", "ab", "crane/seat", "crane/seat_mount", "fü", "ünïcødé/€/木", "x" * 7, "y" * 8, "z" * 9]
 NS = 1_000_000_000
@@ -71,7 +72,8 @@ def test_stamped_vector_wrench_and_accel_templates_equal_rclpy(frame):
     stamps = _stamps(rng, 5)
     values = _values(rng, (5, 6))
     for cls, width in ((Vector3Stamped, 3), (WrenchStamped, 6), (AccelStamped, 6)):
-        template = stamped_float64_template(frame, [width])
+        # WrenchStamped through the simulator's hook for joint loads (issue 17)
+        template = wrench_template(frame) if cls is WrenchStamped else stamped_float64_template(frame, [width])
         for data, t, v in zip(template.encode(stamps, values[:, :width]), stamps.tolist(), values.tolist()):
             msg = cls()
             msg.header.frame_id = frame

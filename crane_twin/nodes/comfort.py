@@ -48,7 +48,7 @@ from crane_twin.cycle import CYCLE_END_S
 from crane_twin.errors import ConfigError, CraneTwinError, SignalError
 from crane_twin.nodes.runtime import EXIT_USER_ERROR, reject_undeclared_parameters
 from crane_twin.nodes.convert import (NS, VECTOR_OFFSET, cdr_frame_id, cdr_stamped_vector, comfort_level,
-                                      diagnostic_status, time_msg)
+                                      diagnostic_status, publish_encoded, time_msg)
 from crane_twin.nodes.flow import Poller, ProgressGate, ProgressPublisher, progress_topic, publishers_matched
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice
@@ -246,8 +246,7 @@ class ComfortNode(Node):
             self._skip(block, stamps, error)
             return
         for loc, (pub, template) in self._weighted.items():
-            for data in template.encode(stamps, weighted[loc]):
-                pub.publish(data)
+            publish_encoded(pub, template, stamps, weighted[loc])
 
     def _skip(self, block, stamps, error):
         """Leave out a block the evaluator refused: log, publish an ERROR diagnostic, remember for the report."""

@@ -21,7 +21,8 @@ NS = 1_000_000_000
 
 __all__ = [
     "NS", "time_msg", "time_ns", "duration_msg", "duration_ns", "trajectory_msg", "trajectory_knots",
-    "imu_covariance", "imu_template", "ImuFiller", "joint_state_msg", "comfort_level", "diagnostic_status",
+    "imu_covariance", "imu_template", "wrench_template", "publish_encoded", "ImuFiller", "joint_state_msg",
+    "comfort_level", "diagnostic_status",
     "VECTOR_OFFSET", "cdr_stamped_vector", "cdr_frame_id",
 ]
 
@@ -164,6 +165,26 @@ def imu_template(frame_id: str, orientation_var: float, angular_velocity_var: fl
     return stamped_float64_template(frame_id, [4, imu_covariance(orientation_var), 3,
                                                imu_covariance(angular_velocity_var), 3,
                                                imu_covariance(linear_acceleration_var)])
+
+
+def wrench_template(frame_id: str) -> MessageTemplate:
+    """Serialized ``geometry_msgs/WrenchStamped``; columns force (x, y, z) [N], torque (x, y, z) [N·m]."""
+    return stamped_float64_template(frame_id, [6])
+
+
+def publish_encoded(publisher, template: MessageTemplate, stamps_ns, values=None) -> int:
+    """Serialize N messages with ``template`` and publish them in order (rclpy's raw publish); N.
+
+    The one call a new fixed-layout stream needs, e.g. a joint's loads at
+    the joint-state instants: ``publish_encoded(pub, wrench_template(frame),
+    block.joint_time_ns, wrench)`` with ``wrench`` of shape (k, 6).
+    """
+    if len(stamps_ns) == 0:
+        return 0
+    data = template.encode(stamps_ns, values)
+    for message in data:
+        publisher.publish(message)
+    return len(data)
 
 
 class ImuFiller:

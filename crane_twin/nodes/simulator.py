@@ -50,7 +50,7 @@ from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import CraneTwinError
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.bag.encode import clock_template, joint_state_template
-from crane_twin.nodes.convert import NS, imu_template, trajectory_knots
+from crane_twin.nodes.convert import NS, imu_template, publish_encoded, trajectory_knots
 from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
@@ -380,17 +380,13 @@ class SimulatorNode(Node):
             for pub, data in imu:
                 pub.publish(data[i])
         self.published["imu"] += len(b.accel_time_ns)
-        if len(b.joint_time_ns):
-            for data in self._joint_template.encode(b.joint_time_ns, np.hstack([b.q, b.qd, b.effort])):
-                self._joint_pub.publish(data)
-        self.published["joint_states"] += len(b.joint_time_ns)
+        self.published["joint_states"] += publish_encoded(self._joint_pub, self._joint_template, b.joint_time_ns,
+                                                          np.hstack([b.q, b.qd, b.effort]))
+        # (issue 17's joint loads go here, one publish_encoded per joint with wrench_template)
         self.visuals.publish(b)
-        if self._next_clock_ns <= b.end_ns:
-            ticks = np.arange(self._next_clock_ns, b.end_ns + 1, self._clock_period_ns, dtype=np.int64)
-            for data in self._clock_template.encode(ticks):
-                self._clock_pub.publish(data)
-            self._next_clock_ns += ticks.size * self._clock_period_ns
-            self.published["clock"] += ticks.size
+        ticks = np.arange(self._next_clock_ns, b.end_ns + 1, self._clock_period_ns, dtype=np.int64)
+        self._next_clock_ns += ticks.size * self._clock_period_ns
+        self.published["clock"] += publish_encoded(self._clock_pub, self._clock_template, ticks)
 
     def _finish(self):
         self.state = "done"
