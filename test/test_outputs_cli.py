@@ -1,5 +1,6 @@
 """simulate, analyze, study write through staged folders: a failed or interrupted command
 leaves the old --out byte-identical; an unwritable --out is one line, exit 2 (issue 11)."""
+import json
 import os
 import resource
 import signal
@@ -9,6 +10,7 @@ import sys
 import pytest
 
 from crane_twin.cli import main
+from crane_twin.outputs import manifest_name
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 
@@ -18,12 +20,16 @@ def _snapshot(folder):
 
 
 @pytest.fixture
-def old_out(tmp_path):
+def old_out(tmp_path, request):
+    """An earlier output of the command the test is about (its name says which)."""
     out = tmp_path / "out"
     (out / "logs").mkdir(parents=True)
     (out / "summary.json").write_text('{"old": true}\n')
     (out / "report.json").write_text('{"sv_rms": 0.15}\n')
     (out / "logs" / "a.log").write_bytes(b"\x00old")
+    files = ["summary.json", "report.json", "logs/a.log"]
+    command = next((c for c in ("analyze", "study") if f"test_{c}_" in request.node.name), "simulate")
+    (out / manifest_name(command)).write_text(json.dumps({"command": command, "files": files}))
     return out
 
 
@@ -76,7 +82,8 @@ def test_simulate_interrupted_keeps_the_old_out_then_a_full_one_replaces_it(old_
     assert proc.returncode == 130, err
     assert _snapshot(old_out) == before
     assert main(["simulate", "--out", str(old_out), "--duration", "0.02", "--quiet"]) == 0
-    assert sorted(p.name for p in old_out.iterdir()) == ["summary.json", "timeseries.npz"]
+    assert sorted(p.name for p in old_out.iterdir()) == [manifest_name("simulate"), "report.json", "summary.json",
+                                                         "timeseries.npz"]
 
 
 def test_out_under_a_file_is_one_line(tmp_path, capsys):

@@ -17,12 +17,12 @@ from pathlib import Path
 from crane_twin.errors import CraneTwinError
 from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
 from crane_twin.report.exitcodes import PARTIAL, SUCCESS
-from crane_twin.cli.options import number
+from crane_twin.cli.options import add_out_arguments, number
 
 
 def add_arguments(parser):
     parser.add_argument("bags", nargs="+", metavar="BAG", help="bare .mcap file or rosbag2 directory")
-    parser.add_argument("--out", required=True, type=Path, help="report directory (created)")
+    add_out_arguments(parser, "report folder")
     parser.add_argument("--topic", action="append", default=[], metavar="LOCATION=TOPIC",
                         help="topic of a location (seat_mount, seat, backrest, feet); repeatable; "
                              "default /crane/<location>/imu for all four")
@@ -66,13 +66,13 @@ def run(args):
     from crane_twin.report.render import format_number
 
     channels = build_channels(args.topic, args.axes)  # option errors: exit 2 before any bag
-    check_target(args.out)  # an unwritable --out fails before the first bag is read
+    check_target(args.out, "analyze", args.overwrite)  # an unwritable --out fails before the first bag is read
     check_inputs_outside(args.out, args.bags, "bag")
     several = len(args.bags) > 1
     used, results, failures = set(), [], []
     # Every report goes into a staging folder that replaces --out only when
     # all are written: a failure or Ctrl-C leaves the old --out as it was.
-    with staged_directory(args.out) as stage, output_errors(args.out):
+    with staged_directory(args.out, "analyze", args.overwrite) as stage, output_errors(args.out):
         for bag in args.bags:
             directory = _report_dir(args.out, bag, several, used)
             try:

@@ -4,6 +4,7 @@ import os
 import sys
 from pathlib import Path
 
+from crane_twin.cli.options import add_out_arguments
 from crane_twin.cli.sweep import add_run_arguments
 from crane_twin.errors import ConfigError
 
@@ -26,8 +27,7 @@ def add_arguments(parser):
     parser.add_argument("--cases", required=True, metavar="LIST",
                         help="load cases: names, 'all' or patterns, comma-separated")
     parser.add_argument("--budget", required=True, help="trials (each: one variant over every case)")
-    parser.add_argument("--out", required=True, type=Path,
-                        help="results folder (an existing one of optimize or sweep is resumed)")
+    add_out_arguments(parser, "results folder", "resumed (an optimize's or sweep's results.json: runs done are not run again)")
     parser.add_argument("--seed", default="0", help="sampler seed (default 0)")
     parser.add_argument("--batch", default="4",
                         help="trials evaluated at once (default 4; fixed, so results do not depend on --jobs)")
@@ -95,7 +95,7 @@ def run(args) -> int:
                       seed=check_option("seed", args.seed), batch=check_option("batch", args.batch),
                       duration_s=check_option("duration", args.duration))
     jobs = check_option("jobs", args.jobs) if args.jobs is not None else (os.cpu_count() or 1)
-    out = check_results_folder(args.out, "optimize or sweep")
+    out = check_results_folder(args.out, "optimize", args.overwrite)
     store = ResultStore(out)  # loads (and checks) an earlier run's results
 
     settings = {"vary": list(args.vary), "objective": objective.name, "direction": objective.direction,

@@ -31,8 +31,9 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
-__all__ = ["NUMBERS", "Number", "number"]
+__all__ = ["NUMBERS", "Number", "add_out_arguments", "number"]
 
 
 @dataclass(frozen=True)
@@ -132,3 +133,22 @@ def number(key: str) -> Number:
     # The row itself is the validator: it raises ArgumentTypeError, whose
     # text argparse prints after "argument --option: ".
     return spec
+
+
+def add_out_arguments(parser, what: str, replaced: str = "replaced whole") -> None:
+    """``--out DIR`` and ``--overwrite``, with the same promise in every command's ``--help``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    what : str
+        What DIR holds ("results folder").
+    replaced : str
+        What happens to the command's own earlier output in DIR.
+    """
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help=f"{what} (created; this command's own earlier output in it is {replaced}; a DIR "
+                             f"holding other files, --out . included, is refused unless --overwrite)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write into a DIR that holds other files: only this command's own files are "
+                             "replaced, the others are left as they are")

@@ -41,8 +41,8 @@ from pathlib import Path
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import ConfigError, CraneTwinError
-from crane_twin.outputs import check_target, new_staging, replace_directory
-from crane_twin.cli.options import number
+from crane_twin.outputs import check_target, commit_directory, new_staging
+from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.model.precompile import announce_compile
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
@@ -61,7 +61,7 @@ class RunError(CraneTwinError):
 
 def add_arguments(parser):
     parser.add_argument("--case", default=DEFAULT_CASE, help=f"load case (default {DEFAULT_CASE}; see `crane-twin cases`)")
-    parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
+    add_out_arguments(parser, "output folder: run.mcap, metadata.yaml, report.json, logs/")
     parser.add_argument("--duration", type=number("duration"), default=RUN_DURATION_S,
                         help=f"simulated time [s] (default {RUN_DURATION_S:g}; comfort indices at t = 13 s "
                              "or the end of a shorter run)")
@@ -246,7 +246,7 @@ def _check(args):
             raise ConfigError(f"--params {p}: no such file")
     for p in [nodes_config_path(), *args.params]:
         load_ros_parameter_file(p)  # bounded, strict: one line before any node starts
-    return check_target(args.out)
+    return check_target(args.out, "run", args.overwrite)
 
 
 #: The signals that stop a run (Ctrl-C, `kill`).
@@ -406,7 +406,7 @@ def _keep_partial(staging, target, keep, error):
     bag = finish_bag(staging / "run.mcap")
     replaced = keep != target and keep.exists()
     try:
-        replace_directory(staging, keep)
+        commit_directory(staging, keep, "run")
         where = keep
     except CraneTwinError as move_error:
         where = staging
@@ -432,7 +432,7 @@ def _finish(args, staging, target, wall, names) -> int:
                      "wall_s": wall, "bag": str(target / "run.mcap"), "nodes": names,
                      "simulator": stats}
     report_path.write_text(json.dumps(report, indent=2) + "\n")
-    replace_directory(staging, target)
+    commit_directory(staging, target, "run")
     if not args.quiet:
         print(format_report(report))
     rtf = stats.get("real_time_factor") if stats else None

@@ -11,14 +11,14 @@ from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.nodes.rates import STEP_RATE_HZ
 from crane_twin.errors import ConfigError
 from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
-from crane_twin.cli.options import NUMBERS, number
+from crane_twin.cli.options import NUMBERS, add_out_arguments, number
 
 STEP_S = 1.0 / STEP_RATE_HZ  # one RK4 step [s]
 
 
 def add_arguments(parser):
     parser.add_argument("case", nargs="?", default=DEFAULT_CASE, help=f"load case, e.g. {DEFAULT_CASE} (see `crane-twin cases`)")
-    parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
+    add_out_arguments(parser, "output folder: summary.json, timeseries.npz, report.json")
     parser.add_argument("--config", type=Path, default=None, help="parameter file in config/crane.yaml's format")
     parser.add_argument("--duration", type=number("duration"), default=RUN_DURATION_S,
                         help=f"simulated time [s] (default {RUN_DURATION_S:g}; the paper's indices use {CYCLE_END_S:g})")
@@ -69,7 +69,7 @@ def run(args) -> int:
         raise ConfigError(f"--check-convergence compares comfort indices, which need --duration >= 1 s "
                              f"(their 1 s running-RMS window), got {args.duration:g}")
     params = load_parameters(args.config)
-    check_target(args.out)  # before simulating: an unwritable --out fails at once
+    check_target(args.out, "simulate", args.overwrite)  # before simulating: an unwritable --out fails at once
     check_inputs_outside(args.out, [args.config], "parameter file")
     if not args.quiet:
         print(f"crane-twin simulate: {case.name}, {args.duration:g} s at 10 kHz (parameters {params.source})", file=sys.stderr)
@@ -82,7 +82,7 @@ def run(args) -> int:
     if args.check_convergence:
         summary.update(_convergence(params, case, args.duration, result, args.quiet))
     # Both files appear together or not at all; a failure keeps the old --out.
-    with staged_directory(args.out) as stage, output_errors(args.out):
+    with staged_directory(args.out, "simulate", args.overwrite) as stage, output_errors(args.out):
         np.savez_compressed(stage / "timeseries.npz", **result.arrays())
         (stage / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if not args.quiet:

@@ -18,11 +18,11 @@ from pathlib import Path
 from crane_twin.errors import ConfigError
 from crane_twin.outputs import check_target, output_errors, staged_directory
 from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
-from crane_twin.cli.options import number
+from crane_twin.cli.options import add_out_arguments, number
 
 
 def add_arguments(parser):
-    parser.add_argument("--out", required=True, type=Path, help="study directory (created)")
+    add_out_arguments(parser, "study folder")
     # --case too: argparse would otherwise refuse it as an ambiguous prefix of
     # --cases and --case-reports, instead of checking the name.
     parser.add_argument("--cases", "--case", dest="cases", action="append", default=[], metavar="NAMES",
@@ -85,13 +85,13 @@ def run(args):
         raise ConfigError("give either --jobs (local processes) or --dask ADDRESS, not both")
     if args.in_process:
         _check_in_process(args, config_argument(args.run_arg, strict=True))
-    out = check_target(args.out)
+    out = check_target(args.out, "study", args.overwrite)
     had_results = out.is_dir() and any(out.iterdir())
     worker = run_case_in_process if args.in_process else run_case
     # The cases run into a staging folder beside --out, which replaces it
     # once the study report is written: an interrupted or wholly failed
     # study leaves the old --out as it was.
-    with staged_directory(out) as stage, output_errors(out):
+    with staged_directory(out, "study", args.overwrite) as stage, output_errors(out):
         tasks = [CaseTask(case, str(stage), args.duration, args.domain_base, args.timeout, tuple(args.run_arg),
                           args.case_reports, args.check_convergence)
                  for case in cases]

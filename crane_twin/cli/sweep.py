@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 from crane_twin.cycle import RUN_DURATION_S
+from crane_twin.cli.options import add_out_arguments
 
 EPILOG = """PATH: a numeric leaf of config/crane.yaml (seat.support_stiffness), one element
 (seat.support_stiffness[2]), a cycle key (cycle.slew_mid_velocity), or a case axis
@@ -31,7 +32,7 @@ def add_arguments(parser):
                         help="an axis of the study (repeat for more axes)")
     parser.add_argument("--cases", required=True, metavar="LIST",
                         help="load cases: names, 'all' or patterns, comma-separated (D1-F2-d20-F,D1-F?-d0-*)")
-    parser.add_argument("--out", required=True, type=Path, help="results folder (an existing one of a sweep is resumed)")
+    add_out_arguments(parser, "results folder", "resumed (a sweep's or optimize's results.json: rows done are not run again)")
     parser.add_argument("--design", default="grid", help="grid (every combination, default) or lhs (Latin hypercube)")
     parser.add_argument("--samples", default=None, help="points of --design lhs")
     parser.add_argument("--seed", default="0", help="seed of --design lhs (default 0)")
@@ -61,7 +62,7 @@ def run(args) -> int:
     params = load_parameters(args.config)
     plan = plan_sweep(params, axes, cases, design=args.design, samples=samples, seed=seed,
                       duration_s=args.duration, check_convergence=args.check_convergence)
-    out = check_results_folder(args.out, "a sweep")
+    out = check_results_folder(args.out, "sweep", args.overwrite)
     store = ResultStore(out)  # loads (and checks) an earlier run's results
 
     todo = len(store.missing(plan.keys, args.check_convergence))

@@ -26,7 +26,8 @@ import math
 import os
 from pathlib import Path
 
-from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.errors import CraneTwinError
+from crane_twin.outputs import check_target
 
 __all__ = ["ResultStore", "StoreError", "RESULTS_SCHEMA", "atomic_write_text", "check_results_folder"]
 
@@ -37,28 +38,27 @@ class StoreError(CraneTwinError):
     """A results folder cannot be read or written."""
 
 
-def check_results_folder(out, command: str) -> Path:
-    """The results folder of ``command``: new, empty, or one holding a store to resume.
+def check_results_folder(out, command: str, overwrite: bool = False) -> Path:
+    """The results folder of ``command``: new, empty, or one holding its store to resume.
 
     Parameters
     ----------
     out : path-like
         ``--out``.
     command : str
-        What may own the folder, for the message (``"a sweep"``).
+        ``"sweep"`` or ``"optimize"`` (they resume each other's stores).
+    overwrite : bool
+        ``--overwrite``: write beside files that are not the command's
+        (only its own are replaced).
 
     Raises
     ------
-    ConfigError
-        ``out`` is a file, or a non-empty folder without ``results.json``
-        (never written into, so another tool's files are never mixed with ours).
+    OutputError
+        ``out`` is a file, or holds files that are not a sweep's or an
+        optimisation's and ``overwrite`` is false
+        (:func:`crane_twin.outputs.check_target`).
     """
-    out = Path(out).expanduser().absolute()
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} is a file, not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / "results.json").exists():
-        raise ConfigError(f"--out {out} is not empty and holds no results.json of {command}; choose another folder")
-    return out
+    return check_target(out, command, overwrite)
 
 
 def atomic_write_text(path, text: str) -> None:
