@@ -34,7 +34,7 @@ from pathlib import Path
 from crane_twin.errors import CraneTwinError
 
 __all__ = ["OutputError", "MANIFEST", "OWN_NAMES", "check_inputs_outside", "check_target", "commit_directory",
-           "foreign_files", "manifest_name", "own_files", "output_errors", "staged_directory", "new_staging", "replace_directory"]
+           "foreign_files", "manifest_name", "own_files", "output_errors", "partial_folder", "staged_directory", "new_staging", "replace_directory"]
 
 STAGING_PREFIX = ".staging-"
 #: The manifest a staged output carries (``{command}`` its command): ``{"command": ..., "files":
@@ -246,6 +246,14 @@ def staged_directory(target, command: str | None = None, overwrite: bool = False
         replace_directory(staging, target)
     else:
         commit_directory(staging, target, command)
+
+
+def partial_folder(target: Path) -> Path:
+    """Where a failed or interrupted command leaves what it wrote: ``target`` itself if it is
+    absent or empty (nothing to lose), else ``<target>.partial`` beside it."""
+    if not target.exists() or not any(target.iterdir()):
+        return target
+    return target.with_name(target.name + ".partial")
 
 
 def commit_directory(new: Path, target: Path, command: str) -> None:

@@ -111,7 +111,7 @@ def test_sigterm_at_random_moments_of_start_up_never_claims_an_unfinished_bag(tm
             assert not out.exists() and not list(tmp_path.glob(".staging-*")) and not err, moment
             seen.append((moment, "killed before start"))
             continue
-        assert proc.returncode == 130, (moment, err[-3000:])
+        assert proc.returncode == 143, (moment, err[-3000:])
         assert "Traceback" not in err, (moment, err[-3000:])
         state = inspect_bag(out / "run.mcap")
         claim = err.split("run.mcap: ", 1)[-1].splitlines()[0]

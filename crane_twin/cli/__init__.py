@@ -10,6 +10,7 @@ import importlib
 import sys
 
 import crane_twin
+from crane_twin import stop
 from crane_twin.errors import CraneTwinError
 
 # subcommand name -> (module, one-line help)
@@ -57,14 +58,21 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
+    # SIGINT, SIGTERM and SIGHUP end every command the same way (crane_twin.stop):
+    # its own clean-up, one line on what it kept, nothing it started left running.
+    stop.begin()
     try:
-        return int(args.handler(args) or 0)
+        with stop.StopSignals():
+            return int(args.handler(args) or 0)
     except CraneTwinError as error:
         print(f"crane-twin {args.command}: error: {error}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"crane-twin {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as error:
+        stop.end_started_processes()
+        if not getattr(error, "reported", False):
+            print(f"crane-twin {args.command}: interrupted ({stop.signal_label(error)}); nothing kept: "
+                  f"files of earlier runs are unchanged", file=sys.stderr)
+        return stop.exit_code(error)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ from pathlib import Path
 from crane_twin.cli.options import add_out_arguments
 from crane_twin.cli.sweep import add_run_arguments
 from crane_twin.errors import ConfigError
+from crane_twin.stop import mark_reported, signal_label
 
 EPILOG = """PATH: a numeric leaf of config/crane.yaml or one element of it (seat.support_damping[2]);
 range LOW:HIGH, LOW:HIGH:log, or factors of the file's value x0.5:x2.
@@ -113,11 +114,14 @@ def run(args) -> int:
     progress = _Progress(problem, args.quiet)
     try:
         result = optimize(problem, evaluate, params, progress, progress.checking)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
+        if executor is not None:
+            executor.close(cancel=True)
         progress.close()
         store.write()
-        print(f"crane-twin optimize: interrupted; {out / 'results.json'} holds the {len(store)} runs finished; "
-              f"the same command resumes", file=sys.stderr)
+        print(f"crane-twin optimize: interrupted ({signal_label(error)}); kept {out / 'results.json'} with the "
+              f"{len(store)} runs finished; the same command resumes", file=sys.stderr)
+        mark_reported(error)
         raise
     finally:
         if executor is not None:

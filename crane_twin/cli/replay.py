@@ -5,14 +5,16 @@ publishes every recorded message (as its recorded CDR bytes) on its topic at
 the recorded pace, and ``/clock`` from the bag's time so that nodes run with
 ``use_sim_time:=true`` follow it. Exit codes: 0 played the whole bag, 1 played
 what could be read of a truncated or corrupt bag (warning printed), 2 error,
-130 interrupted (with ``--loop``, Ctrl-C is the normal end: 0).
+128 + signal when stopped by SIGINT (130), SIGTERM (143) or SIGHUP (129); with
+``--loop``, Ctrl-C is the normal end: 0.
 """
+import signal
 import sys
 
 from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
+from crane_twin.stop import first_signal
 from crane_twin.cli.options import number
 
-INTERRUPTED = 130  # as the CLI dispatcher returns on Ctrl-C
 
 
 def add_arguments(parser):
@@ -55,8 +57,12 @@ def run(args):
         print(f"crane-twin replay: note: not published on ROS (no Python interface installed): "
               f"{', '.join(f'{t} ({ty})' for t, ty in sorted(node.unpublishable.items()))}"
               f"{'; served to the viewer' if args.view else ''}", file=sys.stderr)
+    # rclpy takes SIGINT and SIGTERM itself (shutting its context down); crane_twin.stop's
+    # handlers, which rclpy calls on, recorded which one.
+    received = first_signal() or signal.SIGINT
     print(f"replayed {node.published} messages on {len(node.topic_publishers)} topic(s) from {args.bag}"
-          f"{' (interrupted)' if node.interrupted else ''}; mean lateness {node.mean_lateness_s * 1e3:.3f} ms")
-    if node.interrupted and not args.loop:
-        return INTERRUPTED
+          f"{f' (interrupted by {signal.Signals(received).name})' if node.interrupted else ''}; "
+          f"mean lateness {node.mean_lateness_s * 1e3:.3f} ms")
+    if node.interrupted and not (args.loop and received == signal.SIGINT):
+        return 128 + received
     return PARTIAL if warnings else SUCCESS

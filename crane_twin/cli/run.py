@@ -41,7 +41,8 @@ from pathlib import Path
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import ConfigError, CraneTwinError
-from crane_twin.outputs import check_target, commit_directory, new_staging
+from crane_twin.stop import STOP_SIGNALS, StopSignals, die_with_parent, mark_reported, signal_label
+from crane_twin.outputs import check_target, commit_directory, new_staging, partial_folder
 from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.model.precompile import announce_compile
 
@@ -179,14 +180,9 @@ def _batch_and_die_with_parent():
 
 
 def _die_with_parent():
-    """preexec_fn: the child gets SIGTERM if crane-twin run dies (Linux prctl PR_SET_PDEATHSIG),
-    and the signals that were blocked while it was spawned (:func:`_spawning`) back."""
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-    try:
-        import ctypes
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
-    except (OSError, AttributeError):  # not Linux: rely on the normal stop path
-        pass
+    """preexec_fn: the child gets SIGTERM if crane-twin run dies, and the signals blocked while it
+    was spawned (:func:`_spawning`) back (:func:`crane_twin.stop.die_with_parent`)."""
+    die_with_parent()
 
 
 class Child:
@@ -249,46 +245,9 @@ def _check(args):
     return check_target(args.out, "run", args.overwrite)
 
 
-#: The signals that stop a run (Ctrl-C, `kill`).
-STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
-
-
-class _StopSignals:
-    """SIGINT and SIGTERM stop the run: the first raises KeyboardInterrupt, later ones wait.
-
-    Installed over whatever disposition the process inherited: a shell
-    running ``crane-twin run &`` from a script starts it with SIGINT
-    ignored, and it must still stop on SIGINT. Once stopping (the first
-    signal, a failure or the end), further signals are noted and ignored, so
-    that they cannot cut short the nodes' stop or the bag's check. A
-    context manager: the previous handlers come back when the run is over
-    (``crane_twin.cli.main`` may be called in-process, e.g. by tests).
-    """
-
-    def __init__(self):
-        self.stopping = False
-        self.received = []
-        self._previous = {}
-
-    def __enter__(self):
-        for sig in STOP_SIGNALS:
-            self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def __exit__(self, *exc):
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
-
-    def _handle(self, signum, frame):
-        self.received.append(signal.Signals(signum).name)
-        if not self.stopping:
-            self.stopping = True
-            raise KeyboardInterrupt
-
-
 @contextlib.contextmanager
 def _spawning():
-    """Block SIGINT/SIGTERM while a child is spawned and registered (the child unblocks them).
+    """Block the stop signals while a child is spawned and registered (the child unblocks them).
 
     A signal arriving in the middle of Popen would otherwise leave a child
     started but unknown to the stop path; blocked, it is delivered (and
@@ -324,17 +283,9 @@ def ros_domain(domain_id=None):
         yield leased, "leased: free on this host; set ROS_DOMAIN_ID or --domain-id to share one"
 
 
-def partial_folder(target: Path) -> Path:
-    """Where a failed or interrupted run leaves what it wrote: ``target`` itself if it is
-    absent or empty (nothing to lose), else ``<target>.partial`` beside it."""
-    if not target.exists() or not any(target.iterdir()):
-        return target
-    return target.with_name(target.name + ".partial")
-
-
 def run(args) -> int:
     # First: from here on SIGINT/SIGTERM stop the run through one path.
-    with _StopSignals() as signals:
+    with StopSignals() as signals:
         target = _check(args)
         with ros_domain(args.domain_id) as (domain, how):
             staging = new_staging(target)
@@ -411,12 +362,13 @@ def _keep_partial(staging, target, keep, error):
     except CraneTwinError as move_error:
         where = staging
         print(f"crane-twin run: {move_error}; the partial run stays in {staging}", file=sys.stderr)
-    what = "interrupted" if isinstance(error, KeyboardInterrupt) else "failed"
+    what = f"interrupted ({signal_label(error)})" if isinstance(error, KeyboardInterrupt) else "failed"
     old = "" if keep == target else f"; {target} (the earlier run) is unchanged"
     if replaced and where == keep:
         old += f" (an earlier partial run in {keep.name} was replaced)"
     print(f"crane-twin run: {what}; kept what it wrote in {where}: run.mcap: {bag.describe()}{old}",
           file=sys.stderr, flush=True)
+    mark_reported(error)
 
 
 def _finish(args, staging, target, wall, names) -> int:

@@ -16,8 +16,9 @@ import time
 from pathlib import Path
 
 from crane_twin.errors import ConfigError
-from crane_twin.outputs import check_target, output_errors, staged_directory
+from crane_twin.outputs import check_target, commit_directory, output_errors, partial_folder, staged_directory
 from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
+from crane_twin.stop import mark_reported, signal_label
 from crane_twin.cli.options import add_out_arguments, number
 
 
@@ -97,21 +98,25 @@ def run(args):
                  for case in cases]
         outcomes = {}
         start = time.monotonic()
-        with make_executor(args.jobs, args.dask) as executor:
-            progress = Progress(len(tasks))
-            progress.begin(f"study: {len(tasks)} case(s) on {executor!r}, output in {out}")
-            for task, outcome, error in executor.run(worker, tasks):
-                if error is not None:
-                    # run_case reports failing runs itself; this is a crash of the
-                    # worker (or of run_case), still only this case's failure.
-                    outcome = CaseOutcome(task.case, False, str(stage / task.case), 0.0,
-                                          message=f"worker error: {type(error).__name__}: {error}")
-                # Name the files where they will be, not in the staging folder.
-                outcome.directory = outcome.directory.replace(str(stage), str(out))
-                outcome.message = outcome.message.replace(str(stage), str(out))
-                outcomes[task.case] = outcome
-                progress.update(task.case, outcome.ok)
-            executor_name = repr(executor)
+        try:
+            with make_executor(args.jobs, args.dask) as executor:
+                progress = Progress(len(tasks))
+                progress.begin(f"study: {len(tasks)} case(s) on {executor!r}, output in {out}")
+                for task, outcome, error in executor.run(worker, tasks):
+                    if error is not None:
+                        # run_case reports failing runs itself; this is a crash of the
+                        # worker (or of run_case), still only this case's failure.
+                        outcome = CaseOutcome(task.case, False, str(stage / task.case), 0.0,
+                                              message=f"worker error: {type(error).__name__}: {error}")
+                    # Name the files where they will be, not in the staging folder.
+                    outcome.directory = outcome.directory.replace(str(stage), str(out))
+                    outcome.message = outcome.message.replace(str(stage), str(out))
+                    outcomes[task.case] = outcome
+                    progress.update(task.case, outcome.ok)
+                executor_name = repr(executor)
+        except KeyboardInterrupt as error:  # the executor has ended the cases under way
+            _keep_finished(stage, out, outcomes, error)
+            raise
         settings = {"executor": executor_name, "duration_s": args.duration, "cases": cases,
                     "wall_time_s": time.monotonic() - start, "in_process": bool(args.in_process),
                     "check_convergence": bool(args.check_convergence)}
@@ -131,6 +136,18 @@ def run(args):
     if len(study["failed"]) == len(cases):
         return FAILURE
     return PARTIAL if study["failed"] else SUCCESS
+
+
+def _keep_finished(stage, out, outcomes, error):
+    """After a stop signal: the cases' folders written so far (finished ones, and what an
+    interrupted ``crane-twin run`` kept) go to ``out`` if it was empty, else ``out.partial``."""
+    keep = partial_folder(out)
+    commit_directory(stage, keep, "study")
+    done = sorted(case for case, outcome in outcomes.items() if outcome.ok)
+    print(f"crane-twin study: interrupted ({signal_label(error)}); kept {len(done)} finished case(s)"
+          f"{': ' + ', '.join(done) if done else ''} and the interrupted ones' files in {keep}"
+          f"{f'; {out} (earlier results) is unchanged' if keep != out else ''}", file=sys.stderr)
+    mark_reported(error)
 
 
 def _check_in_process(args, config):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cli.options import add_out_arguments
+from crane_twin.stop import mark_reported, signal_label
 
 EPILOG = """PATH: a numeric leaf of config/crane.yaml (seat.support_stiffness), one element
 (seat.support_stiffness[2]), a cycle key (cycle.slew_mid_velocity), or a case axis
@@ -44,6 +45,16 @@ def add_arguments(parser):
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _to_run(todo: int, jobs: int, dask) -> str:
+    """The banner's end: how many runs are left and where they run."""
+    if todo == 0:
+        return "nothing to run"
+    if dask:
+        return f"{todo} to run on Dask {dask}"
+    workers = min(jobs, todo)
+    return f"{todo} to run on " + ("this process" if jobs <= 1 else f"{workers} process{'es' if workers > 1 else ''}")
+
+
 def run(args) -> int:
     from crane_twin.design.designs import check_option
     from crane_twin.design.report import check_objectives, write_sweep_report
@@ -68,10 +79,9 @@ def run(args) -> int:
     todo = len(store.missing(plan.keys, args.check_convergence))
     quiet = args.quiet
     if not quiet:
-        where = f"Dask {args.dask}" if args.dask else (f"{min(jobs, max(todo, 1))} processes" if jobs > 1 else "this process")
         print(f"crane-twin sweep: {len(plan.variants)} variants x {len(cases)} cases = {len(plan.tasks)} runs"
               f"{f' ({plan.duplicates} duplicates left out)' if plan.duplicates else ''}, "
-              f"{len(plan.tasks) - todo} already in {out}, {todo} to run on {where}", file=sys.stderr)
+              f"{len(plan.tasks) - todo} already in {out}, {_to_run(todo, jobs, args.dask)}", file=sys.stderr)
     executor = None  # connecting to a Dask scheduler can fail: before --out is created
     if args.dask or jobs > 1:
         executor = sweep_executor(min(jobs, max(todo, 1)), args.dask)
@@ -90,13 +100,16 @@ def run(args) -> int:
 
     try:
         counts = run_sweep(plan, store, executor, on_row)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
+        if executor is not None:
+            executor.close(cancel=True)
         if bar is not None:
             bar.close()
         store.write()
         write_sweep_report(out, plan, store, "interrupted: the rows finished so far", objectives, plots=False)
-        print(f"crane-twin sweep: interrupted; {out / 'results.csv'} holds the {len(store)} rows finished; "
-              f"the same command resumes", file=sys.stderr)
+        print(f"crane-twin sweep: interrupted ({signal_label(error)}); kept {out / 'results.csv'} with the "
+              f"{len(store)} rows finished; the same command resumes", file=sys.stderr)
+        mark_reported(error)
         raise
     finally:
         if executor is not None:

@@ -12,6 +12,7 @@ import os
 from abc import ABC, abstractmethod
 
 from crane_twin.errors import ConfigError
+from crane_twin.stop import end_started_processes
 
 
 class Executor(ABC):
@@ -40,14 +41,21 @@ class Executor(ABC):
             ``None``), else ``None``.
         """
 
-    def close(self):
-        """Release workers or the cluster connection."""
+    def close(self, cancel: bool = False):
+        """Release workers or the cluster connection.
+
+        Parameters
+        ----------
+        cancel : bool
+            The command is stopping (a signal, an error): end the tasks
+            under way instead of waiting for them.
+        """
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        self.close(cancel=exc_type is not None)
 
 
 class LocalExecutor(Executor):
@@ -64,6 +72,7 @@ class LocalExecutor(Executor):
         if workers < 1:
             raise ConfigError(f"--jobs must be at least 1, got {workers}")
         self.workers = workers
+        self._closed = False
         # forkserver: workers do not inherit this process's threads or state.
         self._pool = concurrent.futures.ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
@@ -74,8 +83,17 @@ class LocalExecutor(Executor):
             error = future.exception()
             yield futures[future], (None if error else future.result()), error
 
-    def close(self):
-        self._pool.shutdown(wait=True, cancel_futures=True)
+    def close(self, cancel: bool = False):
+        if self._closed:
+            return
+        self._closed = True
+        if not cancel:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            return
+        # ProcessPoolExecutor (before Python 3.14) cannot end a running task: its workers,
+        # their forkserver and what the tasks started are ended as processes of this command.
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        end_started_processes()
 
     def __repr__(self):
         return f"LocalExecutor(workers={self.workers})"
@@ -107,6 +125,7 @@ class DaskExecutor(Executor):
         except (OSError, TimeoutError) as error:
             raise ConfigError(f"--dask {address}: cannot reach the scheduler ({error})") from None
         self.address = address
+        self._futures = []
         self.workers = max(1, sum(self._client.nthreads().values()))
 
     def run(self, fn, tasks):
@@ -115,6 +134,7 @@ class DaskExecutor(Executor):
         tasks = list(tasks)
         # pure=False: two identical tasks are two runs, not one cached result.
         futures = self._client.map(fn, tasks, pure=False)
+        self._futures.extend(futures)
         owner = {future.key: task for future, task in zip(futures, tasks)}
         for future in as_completed(futures):
             task = owner[future.key]
@@ -123,7 +143,9 @@ class DaskExecutor(Executor):
             else:
                 yield task, future.result(), None
 
-    def close(self):
+    def close(self, cancel: bool = False):
+        if cancel:
+            self._client.cancel(self._futures)
         self._client.close()
 
     def __repr__(self):

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from crane_twin.stop import die_with_parent
 from crane_twin.study.domains import lease_domain
 
 
@@ -126,7 +127,7 @@ def run_case(task):
         with open(live_log, "w") as log:
             try:
                 proc = subprocess.run(run_command(task), env=env, stdout=log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, timeout=task.timeout_s)
+                                      stdin=subprocess.DEVNULL, timeout=task.timeout_s, preexec_fn=die_with_parent)
                 returncode = proc.returncode
             except subprocess.TimeoutExpired:
                 returncode = None
