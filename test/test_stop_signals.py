@@ -4,6 +4,7 @@ command started survives it. Survivors are found by an environment marker that t
 and every process it starts inherit (/proc/<pid>/environ)."""
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -117,14 +118,20 @@ def test_study_stops_on_sigterm_keeping_what_its_cases_wrote(tmp_path):
     assert not list(tmp_path.glob(".staging-*"))
 
 
-def test_replay_stops_on_sigterm(tmp_path):
+def test_replay_stops_on_sigterm_while_playing(tmp_path):
     from crane_twin.cli import main
 
     bag = tmp_path / "sim"
     assert main(["run", "--case", CASE, "--duration", "1.5", "--out", str(bag), "--quiet"]) == 0
+    with socket.socket() as probe:  # a free port for the viewer
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
     marker = uuid.uuid4().hex
-    proc = _start(["replay", str(bag / "run.mcap"), "--loop", "--rate", "0.2"], marker)
-    time.sleep(6.0)  # rclpy up, playing
+    proc = _start(["replay", str(bag / "run.mcap"), "--loop", "--rate", "0.2", "--view", "--view-port", str(port)],
+                  marker)
+    first = proc.stderr.readline()  # printed once the node is up, right before playing
+    assert "Foxglove: open" in first, first
+    time.sleep(1.0)
     out, err = _stop(proc, signal.SIGTERM, marker, timeout=60)
     assert proc.returncode == 143, err
-    assert "interrupted by SIGTERM" in out, out
+    assert "interrupted by SIGTERM" in out, (out, err)

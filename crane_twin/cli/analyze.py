@@ -63,7 +63,7 @@ def _report_dir(out, bag, several, used):
 def run(args):
     from crane_twin.report.analysis import analyze_bag, write_analysis
     from crane_twin.report.mapping import build_channels
-    from crane_twin.report.render import format_number
+    from crane_twin.report.render import headline
 
     channels = build_channels(args.topic, args.axes)  # option errors: exit 2 before any bag
     check_target(args.out, "analyze", args.overwrite)  # an unwritable --out fails before the first bag is read
@@ -91,8 +91,7 @@ def run(args):
             report = analysis.report
             if report["source"].get("report_instant_s") is not None:
                 print(f"{bag}: evaluated {report['source']['window']} (--end S or --whole-record to change)")
-            print(f"{bag}: SV_RMS {format_number(report.get('sv_rms'))} m/s², SV_VDV {format_number(report.get('sv_vdv'))} "
-                  f"m/s^1.75, T15 {format_number(report.get('t15'))} s, {report.get('comfort_class')} -> {directory}")
+            print(f"{bag}: {headline(report)} -> {directory}")
             results.append((bag, directory, analysis))
         if not results:
             raise CraneTwinError(f"none of the {len(args.bags)} bags could be analysed; {args.out} is unchanged")

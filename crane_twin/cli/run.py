@@ -421,14 +421,12 @@ def _wait(children, report_path, deadline, timeout):
 
 def format_report(report) -> str:
     """The comfort report as a text table in the layout of the paper's Tables 6-8."""
-    from crane_twin.report.render import format_number, index_table
+    from crane_twin.report.render import format_number, headline, index_table
     header, rows = index_table(report)
     table = [header] + rows
     widths = [max(len(str(r[i])) for r in table) for i in range(len(header))]
     lines = [f"Comfort indices ({report.get('standard')}, {format_number(report.get('duration_s'))} s at "
-             f"{format_number(report.get('sample_rate_hz'))} Hz): SV_RMS {format_number(report.get('sv_rms'))} m/s², "
-             f"SV_VDV {format_number(report.get('sv_vdv'))} m/s^1.75, T15 {format_number(report.get('t15'))} s, "
-             f"{report.get('comfort_class')}"]
+             f"{format_number(report.get('sample_rate_hz'))} Hz): {headline(report)}"]
     for i, row in enumerate(table):
         lines.append("  ".join(str(c).ljust(w) if j == 0 else str(c).rjust(w) for j, (c, w) in enumerate(zip(row, widths))))
         if i == 0:

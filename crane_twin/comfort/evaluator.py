@@ -38,6 +38,13 @@ BATCH_BLOCK = 1 << 15
 CREST_LIMIT = 9.0
 MTVV_RATIO_LIMIT = 1.5
 VDV_RATIO_LIMIT = 1.75
+#: Weighted RMS below which an axis is "at rest" [m/s²]: the crane has not moved (a run of
+#: 1.5 s gives ~1e-14, numerical noise of the static equilibrium), and ratios of that noise
+#: (crest factor, kurtosis, MTVV/RMS) or T15 of it (~1e57 s) would be reported as figures.
+#: 1e-6 m/s² is 4 orders below the least perceptible vibration (~0.01 m/s², ISO 2631-1 C.3).
+REST_FLOOR = 1e-6
+#: The indices an axis at rest reports as null.
+REST_NULL = ("crest_factor", "kurtosis", "t15")
 
 
 def _names(value, what):
@@ -353,6 +360,7 @@ class ComfortEvaluator:
                          f"location's indices use its own duration, SV and T15 the longest")
         duration = max(self._count.values()) / self.fs
         locs = {}
+        resting = []
         for loc, i in self._loc_index.items():
             t_loc = self._count[loc] / self.fs
             entry = {}
@@ -362,16 +370,22 @@ class ComfortEvaluator:
                 axis = {key: _f(arr[c]) for key, arr in ind.items()}
                 axis.update(weighting=wname, factor=factor,
                             weighting_error_pct=100.0 * self._design[wname].max_error)
+                axis["at_rest"] = bool(ind["rms"][c] < REST_FLOOR)
+                if axis["at_rest"]:
+                    axis.update(dict.fromkeys(REST_NULL))
+                    resting.append(f"{loc}.{ax}")
+                else:
+                    notes.extend(self._method_notes(loc, ax, ind, c, t_loc))
                 entry[ax] = axis
-                notes.extend(self._method_notes(loc, ax, ind, c, t_loc))
             factors = {ax: entry[ax]["factor"] for ax in AXES}
             entry["pv_rms"] = combine.pv_rms({ax: ind["rms"][3 * i + k] for k, ax in enumerate(AXES)},
                                              factors)
             entry["pv_vdv"] = combine.pv_vdv({ax: ind["vdv"][3 * i + k] for k, ax in enumerate(AXES)},
                                              factors)
-            entry["t15"] = combine.t15(entry["pv_vdv"], t_loc)
+            entry["at_rest"] = all(entry[ax]["at_rest"] for ax in AXES)
+            entry["t15"] = None if entry["at_rest"] else combine.t15(entry["pv_vdv"], t_loc)
             entry["duration_s"] = t_loc
-            entry["comfort"] = comfort_scale(entry["pv_rms"])
+            entry["comfort"] = comfort_scale(None if entry["at_rest"] else entry["pv_rms"])
             entry["comfort_class"] = entry["comfort"]["label"]
             locs[loc] = entry
         out = {
@@ -385,7 +399,15 @@ class ComfortEvaluator:
             "locations": locs,
             "sv_locations": list(self.sv_locations),
         }
-        if self.sv_locations:
+        out["at_rest"] = bool(self.sv_locations) and all(locs[l]["at_rest"] for l in self.sv_locations)
+        if resting:
+            what = ("every SV axis is at rest: sv_rms, sv_vdv, t15 and the comfort class are null too"
+                    if out["at_rest"] else "their crest factor, kurtosis, T15 and MTVV/RMS notes are null")
+            notes.append(f"at rest (weighted RMS below {REST_FLOOR:g} m/s², the record shows no vibration): "
+                         f"{', '.join(resting)}; {what}")
+        if out["at_rest"]:
+            out.update(sv_rms=None, sv_vdv=None, t15=None, comfort=comfort_scale(None), comfort_class=None)
+        elif self.sv_locations:
             sv_rms = combine.sv(locs[l]["pv_rms"] for l in self.sv_locations)
             sv_vdv = combine.sv(locs[l]["pv_vdv"] for l in self.sv_locations)
             out["sv_rms"], out["sv_vdv"] = sv_rms, sv_vdv

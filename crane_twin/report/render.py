@@ -47,6 +47,28 @@ def format_number(value, digits=3):
     return f"{value:.{digits}g}"
 
 
+#: How an index an axis or record at rest does not have is shown (crane_twin.comfort.evaluator.REST_FLOOR).
+AT_REST = "at rest"
+
+
+def figure(container, key, digits=3):
+    """``container[key]`` as :func:`format_number` does, or "at rest" for an index that a
+    record at rest (``container["at_rest"]``) leaves null."""
+    value = container.get(key)
+    if value is None and container.get("at_rest"):
+        return AT_REST
+    return format_number(value, digits)
+
+
+def headline(report) -> str:
+    """One line of the whole-seat figures, for the console: SV_RMS, SV_VDV, T15, comfort class
+    (or "at rest")."""
+    if report.get("at_rest"):
+        return f"SV_RMS, SV_VDV, T15: {AT_REST} (no vibration above the floor; see the notes)"
+    return (f"SV_RMS {format_number(report.get('sv_rms'))} m/s², SV_VDV {format_number(report.get('sv_vdv'))} "
+            f"m/s^1.75, T15 {format_number(report.get('t15'))} s, {report.get('comfort_class')}")
+
+
 def index_table(report):
     """The report's indices as (header, rows) in the paper's table layout.
 
@@ -67,14 +89,14 @@ def index_table(report):
         for loc in locations:
             entry = report["locations"][loc]
             if kind == "axis":
-                row += [format_number(entry.get(axis, {}).get(key)) for axis in AXES]
+                row += [figure(entry.get(axis, {}), key) for axis in AXES]
             elif kind == "location":
-                row += [format_number(entry.get(key)), "", ""]
+                row += [figure(entry, key), "", ""]
             else:
                 row += ["", "", ""]
         if kind == "total":
             # The whole-seat value goes under the first location column.
-            row[1] = format_number(report.get(key))
+            row[1] = figure(report, key)
         rows.append(row)
     weighting = ["weighting"]
     for loc in locations:
@@ -103,22 +125,48 @@ def _summary_lines(report):
         ("T15 (time to VDV = 15 m/s^1.75)", f"{format_number(report.get('t15'))} s ({format_duration(report.get('t15'))})"),
         ("comfort class (ISO 2631-1 Annex C)", report.get("comfort_class")),
     ]
+    if report.get("at_rest"):
+        lines[3:7] = [("SV_RMS, SV_VDV, T15, comfort class", f"{AT_REST} (every SV axis's weighted RMS is below "
+                                                              f"the floor; see the notes)")]
     return [(k, v) for k, v in lines if v is not None]
 
 
-def _flatten(value, prefix=""):
-    """Nested dict -> [(dotted key, value)] for the health block."""
-    if isinstance(value, dict):
-        return [item for key, sub in value.items() for item in _flatten(sub, f"{prefix}{key}.")]
-    return [(prefix.rstrip("."), value)]
+def _health_rows(report):
+    """The health guidance as rows (quantity, value, action / lower, limit / upper, status, source).
 
-
-def _health_lines(report):
+    Returns
+    -------
+    header : list of str
+    rows : list of list of str
+    notes : list of str
+        What the rows assume (exposure, k factors, the record being representative).
+    """
     health = report.get("health")
     if not health:
-        return []
-    return [(key, format_number(val) if isinstance(val, (int, float)) and not isinstance(val, bool) else str(val))
-            for key, val in _flatten(health)]
+        return None, [], []
+    eu, iso = health.get("eu_2002_44_ec", {}), health.get("iso2631_1_annex_b", {})
+    a8 = f"{format_number(health.get('a8_m_s2'))} m/s² ({health.get('a8_axis')})"
+    vdv = f"{format_number(health.get('vdv_daily_m_s1_75'))} m/s^1.75 ({health.get('vdv_axis')})"
+    header = ["quantity", "value (axis)", "action / lower", "limit / upper", "status", "source"]
+    rows = [
+        ["A(8), EU", a8, format_number(eu.get("a8", {}).get("action")), format_number(eu.get("a8", {}).get("limit")),
+         str(eu.get("a8", {}).get("status")), "Directive 2002/44/EC Art. 3(2)"],
+        ["daily VDV, EU", vdv, format_number(eu.get("vdv", {}).get("action")),
+         format_number(eu.get("vdv", {}).get("limit")), str(eu.get("vdv", {}).get("status")),
+         "Directive 2002/44/EC Art. 3(2)"],
+        ["A(8), ISO caution zone", a8, format_number(iso.get("rms", {}).get("lower_8h")),
+         format_number(iso.get("rms", {}).get("upper_8h")), str(iso.get("rms", {}).get("status")),
+         "ISO 2631-1:1997 Annex B.3.1, eq. (B.1)"],
+        ["daily VDV, ISO caution zone", vdv, format_number(iso.get("vdv", {}).get("lower")),
+         format_number(iso.get("vdv", {}).get("upper")), str(iso.get("vdv", {}).get("status")),
+         "ISO 2631-1:1997 Annex B.3.1, eq. (B.2)"],
+    ]
+    k = health.get("k_factors") or {}
+    notes = [f"{health.get('location')}, {format_number(health.get('measured_s'))} s measured, scaled to "
+             f"{format_number(health.get('daily_exposure_h'))} h a day; k factors "
+             + ", ".join(f"{a} {format_number(v)}" for a, v in k.items())
+             + f"; {health.get('assumption')}", f"EU: {eu.get('source')}", f"ISO: {iso.get('source')}"]
+    return header, rows, notes
 
 
 def _source_lines(report):
@@ -160,16 +208,17 @@ def render_markdown(report, title, plots=()):
     warnings = (report.get("source") or {}).get("warnings") or []
     if warnings:
         out += ["", "## Warnings", ""] + [f"- {w}" for w in warnings]
-    notes = report.get("notes") or []
-    if notes:
-        out += ["", "## Notes from the evaluation", ""] + [f"- {n}" for n in notes]
     out += ["", "## Indices per location and axis (layout of the paper's Tables 6-8)", "",
             "Per-axis values are frequency weighted and not multiplied by the factor; "
             "PV and SV include the factors.", ""]
     out.append(_markdown_table(*index_table(report)))
-    health = _health_lines(report)
-    if health:
-        out += ["", "## Health guidance (ISO 2631-1 Annex B)", ""] + [f"- **{k}**: {v}" for k, v in health]
+    header, rows, health_notes = _health_rows(report)
+    if rows:
+        out += ["", "## Health guidance (seat)", "", _markdown_table(header, rows), ""]
+        out += [f"- {n}" for n in health_notes]
+    notes = report.get("notes") or []
+    if notes:
+        out += ["", "## Notes from the evaluation", ""] + [f"- {n}" for n in notes]
     if plots:
         out += ["", "## Plots", ""]
         for caption, name in plots:
@@ -204,18 +253,18 @@ def render_html(report, title, plots=(), directory=None):
     if warnings:
         parts.append("<h2>Warnings</h2><ul>" + "".join(f"<li class='warn'>{esc(w)}</li>" for w in warnings)
                      + "</ul>")
-    notes = report.get("notes") or []
-    if notes:
-        parts.append("<h2>Notes from the evaluation</h2><ul>" + "".join(f"<li>{esc(n)}</li>" for n in notes)
-                     + "</ul>")
     parts.append("<h2>Indices per location and axis (layout of the paper's Tables 6-8)</h2>"
                  "<p>Per-axis values are frequency weighted and not multiplied by the factor; "
                  "PV and SV include the factors.</p>")
     parts.append(_html_table(*index_table(report)))
-    health = _health_lines(report)
-    if health:
-        parts.append("<h2>Health guidance (ISO 2631-1 Annex B)</h2><ul>"
-                     + "".join(f"<li><b>{esc(k)}</b>: {esc(str(v))}</li>" for k, v in health) + "</ul>")
+    header, rows, health_notes = _health_rows(report)
+    if rows:
+        parts.append("<h2>Health guidance (seat)</h2>" + _html_table(header, rows)
+                     + "<ul>" + "".join(f"<li>{esc(n)}</li>" for n in health_notes) + "</ul>")
+    notes = report.get("notes") or []
+    if notes:
+        parts.append("<h2>Notes from the evaluation</h2><ul>" + "".join(f"<li>{esc(n)}</li>" for n in notes)
+                     + "</ul>")
     if plots:
         parts.append("<h2>Plots</h2>")
         for caption, name in plots:
@@ -275,4 +324,4 @@ def write_report(directory, report, title, plots=()):
     return paths
 
 
-__all__ = ["format_number", "index_table", "render_markdown", "render_html", "to_json", "write_report"]
+__all__ = ["AT_REST", "figure", "format_number", "headline", "index_table", "render_markdown", "render_html", "to_json", "write_report"]
