@@ -82,8 +82,8 @@ def test_simulate_interrupted_keeps_the_old_out_then_a_full_one_replaces_it(old_
     assert proc.returncode == 130, err
     assert _snapshot(old_out) == before
     assert main(["simulate", "--out", str(old_out), "--duration", "0.02", "--quiet"]) == 0
-    assert sorted(p.name for p in old_out.iterdir()) == [manifest_name("simulate"), "report.json", "summary.json",
-                                                         "timeseries.npz"]
+    # replaced whole: the old report.json and logs/ are gone (0.02 s is too short for a report)
+    assert sorted(p.name for p in old_out.iterdir()) == [manifest_name("simulate"), "summary.json", "timeseries.npz"]
 
 
 def test_out_under_a_file_is_one_line(tmp_path, capsys):

@@ -66,8 +66,8 @@ def run(args):
     from crane_twin.report.render import headline
 
     channels = build_channels(args.topic, args.axes)  # option errors: exit 2 before any bag
-    check_target(args.out, "analyze", args.overwrite)  # an unwritable --out fails before the first bag is read
     check_inputs_outside(args.out, args.bags, "bag")
+    check_target(args.out, "analyze", args.overwrite)  # an unwritable --out fails before the first bag is read
     several = len(args.bags) > 1
     used, results, failures = set(), [], []
     # Every report goes into a staging folder that replaces --out only when

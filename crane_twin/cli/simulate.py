@@ -9,11 +9,17 @@ import numpy as np
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.nodes.rates import STEP_RATE_HZ
-from crane_twin.errors import ConfigError
+from crane_twin.errors import ConfigError, SignalError
+from crane_twin.report.render import headline, to_json
+from crane_twin.study.inprocess import result_report
 from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
 from crane_twin.cli.options import NUMBERS, add_out_arguments, number
 
 STEP_S = 1.0 / STEP_RATE_HZ  # one RK4 step [s]
+STEP_NS = round(1e9 / STEP_RATE_HZ)  # the same [ns]
+#: The comfort node's sample rate (config/nodes.yaml comfort.sample_rate_hz) [Hz]: the rate of
+#: the acceleration streams at the default --accel-decimation 10.
+NODE_ACCEL_RATE_HZ = 1000.0
 
 
 def add_arguments(parser):
@@ -69,40 +75,62 @@ def run(args) -> int:
         raise ConfigError(f"--check-convergence compares comfort indices, which need --duration >= 1 s "
                              f"(their 1 s running-RMS window), got {args.duration:g}")
     params = load_parameters(args.config)
-    check_target(args.out, "simulate", args.overwrite)  # before simulating: an unwritable --out fails at once
     check_inputs_outside(args.out, [args.config], "parameter file")
+    check_target(args.out, "simulate", args.overwrite)  # before simulating: an unwritable --out fails at once
     if not args.quiet:
         print(f"crane-twin simulate: {case.name}, {args.duration:g} s at 10 kHz (parameters {params.source})", file=sys.stderr)
         announce_compile()
+    wall0 = time.perf_counter()
     result = simulate(params, case, duration_s=args.duration, accel_decimation=args.accel_decimation,
                       joint_decimation=args.joint_decimation, progress=None if args.quiet else _Progress())
+    report = _report(result, args.duration, time.perf_counter() - wall0, args.quiet)
     summary = result.summary()
     summary["parameters"] = params.to_dict()
     summary["parameter_file"] = params.source
     if args.check_convergence:
-        summary.update(_convergence(params, case, args.duration, result, args.quiet))
-    # Both files appear together or not at all; a failure keeps the old --out.
+        summary.update(_convergence(params, case, args.duration, result, report, args.quiet))
+    # The files appear together or not at all; a failure keeps the old --out.
     with staged_directory(args.out, "simulate", args.overwrite) as stage, output_errors(args.out):
         np.savez_compressed(stage / "timeseries.npz", **result.arrays())
         (stage / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        if report is not None:
+            (stage / "report.json").write_text(to_json(report))
     if not args.quiet:
-        print(f"wrote {args.out / 'timeseries.npz'} and {args.out / 'summary.json'} "
+        written = ["timeseries.npz", "summary.json"] + (["report.json"] if report is not None else [])
+        print(f"wrote {', '.join(str(args.out / name) for name in written)} "
               f"(real-time factor {summary['real_time_factor']:.1f})", file=sys.stderr)
+        if report is not None:
+            print(f"crane-twin simulate: at t = {report['run']['report_time_s']:g} s: {headline(report)}",
+                  file=sys.stderr)
     return 0
 
 
-def _convergence(params, case, duration_s, result, quiet):
-    """summary.json's "convergence" and "converged"; a warning line on stderr when not converged."""
-    from crane_twin.cycle import CYCLE_END_S
+def _report(result, duration_s, wall_s, quiet):
+    """report.json of ``crane-twin run`` for the same case and window, or None (and a note unless
+    ``quiet``) where the run's comfort node would have none: streams not at its 1 kHz, or less
+    than its 1 s window."""
+    why = None
+    if result.accel_rate_hz != NODE_ACCEL_RATE_HZ:
+        why = (f"the acceleration streams are at {result.accel_rate_hz:g} Hz (--accel-decimation), "
+               f"crane-twin run's comfort report at {NODE_ACCEL_RATE_HZ:g} Hz")
+    else:
+        try:
+            return result_report(result, duration_s, STEP_NS, wall_s)
+        except SignalError as error:
+            why = str(error)
+    if not quiet:
+        print(f"crane-twin simulate: note: no report.json: {why}", file=sys.stderr)
+    return None
+
+
+def _convergence(params, case, duration_s, result, report, quiet):
+    """summary.json's "convergence" and "converged"; a warning line on stderr when not converged.
+    ``report`` (this run's report.json, at the comfort node's rate) is the baseline, if there is one."""
     from crane_twin.design.convergence import check_convergence
-    from crane_twin.study.inprocess import node_report
 
     if not quiet:
         print("crane-twin simulate: convergence check, the run again at half the step", file=sys.stderr)
-    baseline = None
-    if result.accel_rate_hz == 1000.0:  # the comfort node's rate: this run's streams are the baseline
-        baseline = node_report(result.acceleration, result.accel_time_ns, min(CYCLE_END_S, duration_s))
-    check = check_convergence(params, case, duration_s, baseline=baseline)
+    check = check_convergence(params, case, duration_s, baseline=report)
     if not check.converged:
         print(f"crane-twin simulate: warning: {check.warning()}", file=sys.stderr)
     elif not quiet:

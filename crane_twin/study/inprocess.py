@@ -21,7 +21,7 @@ import numpy as np
 
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 
-__all__ = ["NODE_BLOCK_S", "node_report", "simulated_report", "run_case_in_process", "add_convergence",
+__all__ = ["NODE_BLOCK_S", "node_report", "result_report", "simulated_report", "run_case_in_process", "add_convergence",
            "config_argument", "REPORT_PROVENANCE", "report_figures"]
 
 #: Top-level report.json blocks that say how a report was made, not its figures.
@@ -97,10 +97,34 @@ def simulated_report(params, case, duration_s=RUN_DURATION_S, *, step_ns=None, r
     until_s = min(report_at_s, duration_s)
     wall0 = time.perf_counter()
     result = simulate(params, case, duration_s=until_s, step_ns=step_ns)
+    return result_report(result, duration_s, step_ns, time.perf_counter() - wall0, report_at_s)
+
+
+def result_report(result, duration_s, step_ns, wall_s, report_at_s=CYCLE_END_S):
+    """The report ``crane-twin run`` writes, of a finished in-process :func:`simulate` result.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Its acceleration streams at the comfort node's 1 kHz, covering
+        min(``report_at_s``, ``duration_s``).
+    duration_s : float
+        Length of the run [s].
+    step_ns : int
+        Its RK4 step [ns].
+    wall_s : float
+        Wall time it took [s].
+
+    Returns
+    -------
+    dict
+        :func:`node_report` plus the ``run`` block of :func:`simulated_report`.
+    """
+    until_s = min(report_at_s, duration_s)
     report = node_report(result.acceleration, result.accel_time_ns, until_s)
     report["run"] = {"case": result.case, "duration_s": float(duration_s), "report_time_s": until_s,
                      "real_time": False, "in_process": True, "step_s": step_ns * 1e-9,
-                     "wall_s": time.perf_counter() - wall0, "simulator": dict(result.stats)}
+                     "wall_s": wall_s, "simulator": dict(result.stats)}
     return report
 
 
