@@ -7,6 +7,8 @@ the range, so the best lies on the constraint, inside the range: the
 optimiser must find where the limit binds, not just an end.
 """
 import json
+import re
+import shlex
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -107,14 +109,22 @@ def test_best_yaml_reproduces_the_best_row_through_simulate(optimized, tmp_path)
     from crane_twin.model.parameters import load_parameters
 
     best = _summary(optimized)["best"]
-    assert main(["simulate", CASE, "--config", str(optimized / "best.yaml"), "--duration", str(DURATION),
-                 "--quiet", "--out", str(tmp_path / "sim")]) == 0
+    # the command exactly as optimize.md and best.yaml print it (the trials' duration included)
+    text = (optimized / "optimize.md").read_text()
+    command = re.search(r"`(crane-twin simulate [^`]+)`", text).group(1)
+    assert f"`{command}`" in (optimized / "best.yaml").read_text()
+    argv = shlex.split(command)[1:]
+    sim = Path(argv[argv.index("--out") + 1])
+    assert main(argv + ["--quiet"]) == 0
     params = load_parameters(optimized / "best.yaml")
     assert params["seat"]["support_damping"][2] == best["values"][PATH]  # full precision
-    result = _as_result(tmp_path / "sim")
+    result = _as_result(sim)
     report = comfort_report(result)
     figures = engineering_figures(result, params, parse_case(CASE))
     row = best["rows"][0]
+    written = json.loads((sim / "report.json").read_text())  # simulate's own report.json: the node's sums
+    for name in ("sv_rms", "sv_vdv", "t15"):
+        assert written[name] == pytest.approx(row[name], rel=1e-12)
     assert report["sv_rms"] == pytest.approx(row["sv_rms"], rel=1e-12)
     assert report["t15"] == pytest.approx(row["t15"], rel=1e-12)
     for loc, entry in report["locations"].items():

@@ -143,5 +143,6 @@ def run(args) -> int:
     if not best.feasible:
         print("crane-twin optimize: warning: no trial met the constraints; best.yaml is the least infeasible",
               file=sys.stderr)
-    print(f"wrote {out / 'best.yaml'}, {out / 'optimize.md'} ({result.ran} runs now, {result.reused} reused)")
+    reused = f", {result.reused} found in {out} from before" if result.reused else ""
+    print(f"wrote {out / 'best.yaml'}, {out / 'optimize.md'} ({result.ran} runs now{reused})")
     return 0 if best.feasible else 1

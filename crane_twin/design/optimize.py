@@ -468,7 +468,8 @@ class StoreEvaluator:
         self.params, self.store, self.executor, self.on_row = params, store, executor, on_row
         self.duration_s = RUN_DURATION_S if duration_s is None else float(duration_s)
         self.ran = 0
-        self.reused = 0
+        self.reused = 0  # rows the store held before this evaluator (an earlier command's)
+        self._earlier = set(store.rows)
 
     def task(self, assignments, case, check_convergence=False):
         return VariantTask(self.params.raw, dict(assignments), case, self.duration_s,
@@ -484,9 +485,11 @@ class StoreEvaluator:
         plan = SweepPlan([], [], [], tasks=list(unique.values()), keys=list(unique),
                          settings={"check_convergence": check_convergence})
         before = {k: self.store.get(k) for k in plan.keys} if check_convergence else {}
+        earlier = {k for k in plan.keys if k in self._earlier and self.store.is_done(k, check_convergence)}
         counts = run_sweep(plan, self.store, self.executor, self.on_row)
         self.ran += counts.ran
-        self.reused += counts.already
+        self.reused += len(earlier)  # not a repeat of a run made by this command (a trial drawn twice)
+        self._earlier -= earlier
         for key, old in before.items():
             new = self.store.get(key)
             if old is not None and old.get("status") == "ok" and new.get("status") != "ok":
@@ -511,7 +514,8 @@ class OptimizeResult:
     baseline_values : dict
         ``{path: value}`` of the base file.
     ran, reused : int
-        Runs done now, and found in the store.
+        Runs done now, and rows found in the store from before the command (a variant drawn
+        twice by this command is neither).
     """
 
     problem: Problem

@@ -20,13 +20,14 @@ import io
 import json
 import math
 import os
+import shlex
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from crane_twin.design.optimize import best_so_far, parameter_file_text
-from crane_twin.design.record import COMFORT_LOCATIONS
+from crane_twin.design.record import COMFORT_LOCATIONS, DEFAULT_STEP_NS
 from crane_twin.design.store import atomic_write_text
 from crane_twin.design.variants import apply_assignments, check_path
 from crane_twin.errors import ConfigError
@@ -49,6 +50,14 @@ def best_parameter_tree(params, record, note: str) -> dict:
     return raw
 
 
+def reproduce_command(case: str, duration_s: float, best_yaml: Path) -> str:
+    """The command that reproduces the best's row of ``case``: simulate with ``best_yaml`` for the
+    trials' duration, into a folder beside the results folder (not inside it: it is the store's)."""
+    out = best_yaml.parent
+    return (f"crane-twin simulate {case} --config {shlex.quote(str(best_yaml))} --duration {duration_s!r} "
+            f"--out {shlex.quote(str(out.with_name(f'{out.name}-best-{case}')))}")
+
+
 def _write_best(path, params, result):
     best, problem = result.best, result.problem
     raw = best_parameter_tree(params, best, f"crane-twin optimize, trial {best.number}")
@@ -57,7 +66,12 @@ def _write_best(path, params, result):
               f" = {best.objective!r}" + ("" if best.feasible else " (NO trial met the constraints; least infeasible)"),
               *(f"constraint {c.name}: {best.constraints.get(c.name)!r}" for c in problem.constraints),
               f"base file: {params.source}",
-              *(f"varied: {p} = {v!r} (base {result.baseline_values.get(p)!r})" for p, v in best.values.items())]
+              *(f"varied: {p} = {v!r} (base {result.baseline_values.get(p)!r})" for p, v in best.values.items()),
+              f"run settings of the row: duration {problem.duration_s!r} s, RK4 step {DEFAULT_STEP_NS * 1e-9:g} s "
+              f"(the default), indices at t = min(13 s, duration); reproduced by "
+              + "; ".join(f"`{reproduce_command(case, problem.duration_s, Path(path).absolute())}`"
+                          for case in problem.cases)
+              + " (its report.json)"]
     text = parameter_file_text(raw, header)
     check = parameters_from_dict(yaml.safe_load(text), str(path))
     expected = parameters_from_dict(raw)
@@ -173,8 +187,8 @@ def _change(a, b):
     return f"{100 * (b - a) / abs(a):+.1f} %"
 
 
-def markdown(result, params, settings) -> str:
-    """optimize.md."""
+def markdown(result, params, settings, out=".") -> str:
+    """optimize.md (``out``: the results folder, where best.yaml is)."""
     problem, best = result.problem, result.best
     lines = ["# crane-twin optimize", "",
              f"{problem.objective.direction.capitalize()} **{problem.objective.name}** "
@@ -215,7 +229,10 @@ def markdown(result, params, settings) -> str:
             lines.append(f"- {row.get('case')}: {'converged' if flag else '**NOT converged**'}, largest change "
                          f"{100 * (row.get('convergence_max_change') or 0.0):.3g} % "
                          f"({row.get('convergence_index')}, tolerance 2 %)")
-    lines += ["", "Files: best.yaml (`crane-twin simulate CASE --config best.yaml` reproduces these indices), "
+    best_yaml = Path(out).absolute() / "best.yaml"
+    commands = ", ".join(f"`{reproduce_command(case, problem.duration_s, best_yaml)}`" for case in problem.cases)
+    lines += ["", f"Files: best.yaml ({commands} reproduce these indices in report.json: the trials' duration, "
+              f"the default RK4 step {DEFAULT_STEP_NS * 1e-9:g} s; best.yaml's header records both), "
               "history.csv, convergence.png, results.csv/json (the store of every run).", ""]
     return "\n".join(lines) + "\n"
 
@@ -232,7 +249,7 @@ def write_outputs(out, result, params, settings, plots=True) -> list:
     if plots:
         _write_plot(out / "convergence.png", result)
         written.append(out / "convergence.png")
-    atomic_write_text(out / "optimize.md", markdown(result, params, settings))
+    atomic_write_text(out / "optimize.md", markdown(result, params, settings, out))
     written.append(out / "optimize.md")
     summary = {"schema": "crane_twin.optimize/1", "settings": settings,
                "best": None if result.best is None else {
