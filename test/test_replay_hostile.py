@@ -8,6 +8,7 @@ unsupported topic (warning, exit 1), or an error naming it when asked for by
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -81,3 +82,32 @@ def test_an_untrusted_topic_asked_for_is_one_error_line(hostile_bag):
     assert proc.stderr.strip().splitlines() == [
         "crane-twin replay: error: cannot replay type '../x/msg/Imu': not a ROS 2 message type name of the "
         "form pkg/msg/Type (lower-case package, CamelCase type)"]
+
+
+def test_every_unusable_qos_is_replaced_with_a_warning(tmp_path):
+    """Whatever makes a bag's QoS unusable (nested 100 000 deep, no policy, not YAML), replay says it
+    replaced them (issue 18), in bounded time; a blank one says nothing and an old int one is read."""
+    from mcap.writer import Writer
+
+    path = tmp_path / "qos.mcap"
+    data = serialize_message(Imu())
+    texts = {"/deep": "[" * 100_000 + "]" * 100_000, "/fast": "- reliability: fast\n", "/broken": "a: [b",
+             "/blank": "", "/humble": "- {reliability: 2, durability: 2, depth: 5}\n"}
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start(profile="ros2", library="test")
+        imu = writer.register_schema("sensor_msgs/msg/Imu", "ros2msg", b"")
+        channels = [writer.register_channel(topic, "cdr", imu, {"offered_qos_profiles": text})
+                    for topic, text in texts.items()]
+        for k in range(3):
+            for channel in channels:
+                writer.add_message(channel, 1_000_000_000 + k * 1_000_000, data, 1_000_000_000 + k * 1_000_000)
+        writer.finish()
+    start = time.monotonic()
+    proc = _replay(path)
+    assert time.monotonic() - start < 60
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
+    warned = {topic for topic in texts if f"warning: {topic}: offered_qos_profiles" in proc.stderr}
+    assert warned == {"/deep", "/fast", "/broken"}, proc.stderr
+    assert "(200000 characters) cannot be read" in proc.stderr and "nesting depth" in proc.stderr
+    assert "replayed 15 messages on 5 topic(s)" in proc.stdout

@@ -129,7 +129,8 @@ def qos_profiles_yaml(profiles: Iterable[Any] | None = None) -> str:
 
 
 def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
-    """The profiles of an ``offered_qos_profiles`` string (empty list if blank or invalid)."""
+    """The profiles of an ``offered_qos_profiles`` string as written (empty list if blank or invalid;
+    :func:`qos_offers` also says why, and reads the policies)."""
     if not text:
         return []
     try:
@@ -137,6 +138,48 @@ def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
     except BagError:
         return []
     return value if isinstance(value, list) else []
+
+
+#: rmw's enum values as rosbag2 before Iron wrote them (ints), and the names since.
+_RELIABILITY = {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknown", 4: "best_available"}
+_DURABILITY = {0: "system_default", 1: "transient_local", 2: "volatile", 3: "unknown", 4: "best_available"}
+
+
+def qos_offers(text: str) -> tuple[list[dict[str, Any]], str | None]:
+    """The profiles of an ``offered_qos_profiles`` string, and why they cannot be used.
+
+    Returns
+    -------
+    offers : list of dict
+        The profiles, their ``reliability`` and ``durability`` as names
+        (``reliable``, ``best_effort``, ``transient_local``, ``volatile``, ...;
+        the integers older rosbag2 wrote are translated); empty if blank or unusable.
+    problem : str or None
+        None for blank text (nothing said) or usable profiles; else one
+        phrase saying what made them unusable (not YAML within the bounds of
+        :func:`crane_twin.safeyaml.load_yaml_text`, nested too deep, not a
+        list of mappings, a policy value that is no QoS policy).
+    """
+    if not text or not text.strip():
+        return [], None
+    try:
+        value = load_yaml_text(text, "offered_qos_profiles", error=BagError)
+    except BagError as error:
+        return [], f"cannot be read ({error})"
+    if not isinstance(value, list) or not all(isinstance(o, dict) for o in value):
+        return [], "is not a list of QoS profiles"
+    offers = []
+    for offer in value:
+        offer = dict(offer)
+        for key, names in (("reliability", _RELIABILITY), ("durability", _DURABILITY)):
+            policy = offer.get(key)
+            if isinstance(policy, int) and not isinstance(policy, bool):
+                policy = names.get(policy, policy)
+            if policy is not None and policy not in names.values():
+                return [], f"has {key} {str(policy)[:40]!r}, no QoS policy ({', '.join(names.values())})"
+            offer[key] = policy
+        offers.append(offer)
+    return offers, None
 
 
 @dataclass

@@ -32,7 +32,7 @@ from rosgraph_msgs.msg import Clock
 
 from crane_twin.report.analysis import open_input
 from crane_twin.bag.msgdefs import share_directories
-from crane_twin.bag.rosbag2_meta import parse_qos_yaml
+from crane_twin.bag.rosbag2_meta import qos_offers
 from crane_twin.errors import BagError, ConfigError
 
 CLOCK_TOPIC = "/clock"
@@ -217,21 +217,21 @@ class ReplayNode(Node):
             self.view.log("/tf", self._derived_tf.moving_messages([stamp], position[order][None])[0], stamp)
 
     def _latched(self, topic):
-        offers = parse_qos_yaml(self.reader.channel_metadata(topic).get("offered_qos_profiles", ""))
+        offers, _problem = qos_offers(self.reader.channel_metadata(topic).get("offered_qos_profiles", ""))
         return bool(offers) and all(o.get("durability") == "transient_local" for o in offers)
 
     def recorded_qos(self, topic):
         """The QoS to publish ``topic`` with: as rosbag2's play does, the
         reliability and durability its recorded publishers offered (so a
         latched topic stays latched), reliable and volatile if the bag does
-        not say; a deep keep-last history so bursts are not dropped."""
+        not say; a deep keep-last history so bursts are not dropped. Profiles
+        that cannot be used, for whatever reason, are replaced with a warning."""
         text = self.reader.channel_metadata(topic).get("offered_qos_profiles", "")
-        offers = parse_qos_yaml(text)
-        if not all(isinstance(o, dict) for o in offers):
-            # The bag's text: a list of anything but profiles says nothing usable.
-            self.reader.warnings.append(f"{topic}: offered_qos_profiles {text[:80]!r} is not a list of "
-                                        "QoS profiles; published reliable and volatile")
-            offers = []
+        offers, problem = qos_offers(text)
+        if problem is not None:
+            shown = repr(text[:80]) + (f" ({len(text)} characters)" if len(text) > 80 else "")
+            self.reader.warnings.append(f"{topic}: offered_qos_profiles {shown} {problem}; "
+                                        "published reliable and volatile")
         qos = QoSProfile(depth=REPLAY_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         if offers and all(o.get("reliability") == "best_effort" for o in offers):
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
