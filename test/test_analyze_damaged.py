@@ -134,3 +134,54 @@ def test_a_bag_where_nothing_decodes_says_so(tmp_path, capsys):
     assert len(lines) == 1, lines
     assert "the messages of /crane/seat/imu (sensor_msgs/msg/Imu, 100 messages)" in lines[0]
     assert "could not be decoded" in lines[0] and "is not in" not in lines[0]
+
+
+def _lagging_recording(path, seconds=3.0, batch_ms=10):
+    """Our four Imu topics logged as crane-twin run's recorder logs them: in batches, every message of
+    a batch at the batch's log time, after its stamp. A chunk boundary then falls inside a batch,
+    and two chunks share its log time."""
+    n = int(seconds * FS)
+    t = (1_000_000_000 + np.arange(n) * 1_000_000).astype(np.int64)
+    signals = _signals(n=n)
+    batch = batch_ms * 1_000_000
+    messages = sorted(((int(t[k]) // batch + 1) * batch, k, i) for i in range(len(LOCATIONS)) for k in range(n))
+    with BagWriter(path, {"case": "D1-F2-d20-F"}, chunk_size=48 * 1024) as writer:
+        for loc in LOCATIONS:
+            writer.add_topic(f"/crane/{loc}/imu", IMU)
+        for log, k, i in messages:
+            writer.write(f"/crane/{LOCATIONS[i]}/imu", imu_cdr(t[k], signals[LOCATIONS[i]][k]), log)
+    with open(path, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    return path.read_bytes(), chunks
+
+
+def test_a_lost_chunk_whose_log_times_are_not_the_stamps_gives_the_intact_periods(tmp_path, capsys):
+    """Issue 18: a crane-twin bag (log times after the stamps) with one chunk failing its CRC stopped
+    with 'gap of 0.37 s ... exceeds max_gap_s': the periods were cut in log time, not in the stamps."""
+    data, chunks = _lagging_recording(tmp_path / "rec.mcap")
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(_spoil(data, chunks, [len(chunks) // 2]))
+    code = cli_main(["analyze", str(damaged), "--out", str(tmp_path / "r"), "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "fails its CRC check" in err and "2 intact period(s)" in err
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    counts = set(report["n_samples"].values())
+    assert len(counts) == 1 and 2000 < counts.pop() < 3000  # one common cut for every location
+    assert len(report["source"]["periods"]) == 2 and len(report["source"]["lost"]) == 1
+
+
+def test_a_foreign_record_with_a_real_gap_is_evaluated_around_it_and_the_gap_named(tmp_path, capsys):
+    path = tmp_path / "foreign.mcap"
+    with BagWriter(path, {}) as writer:  # no crane_twin metadata naming a case: a foreign record
+        writer.add_topic("/imu/data", IMU)
+        signals = _signals()["seat"]
+        for k in [*range(1200), *range(1400, 3000)]:
+            t = 1_000_000_000 + k * 1_000_000
+            writer.write("/imu/data", imu_cdr(t, signals[k]), t)
+    code = cli_main(["analyze", str(path), "--topic", "seat=/imu/data", "--out", str(tmp_path / "r"), "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "gap of 0.2010 s in the data, from t = 1.199 to 1.400 s" in err and "max_gap_s = 0.05 s" in err
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert report["n_samples"] == {"seat": 2800} and len(report["source"]["periods"]) == 2

@@ -318,8 +318,16 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
             # A truncated bag: say where the data really end.
             window = (f"to t = {last_ns * 1e-9:.3f} s, the end of the readable record "
                       f"(the report instant t = {instant.t_s:g} s, {instant.reason}, lies beyond it)")
-    breaks = lost_breaks(records, lost)
+    # A foreign record's real gap longer than max_gap_s is evaluated around, as a lost span is;
+    # in a record of ours (which has none) it stays an error: something is wrong with it.
+    breaks = lost_breaks(records, lost, None if own_run else max_gap_s)
     origin_ns = max(int(r.times_ns[0]) for r in records)
+    for item in breaks:
+        if item.lost is None:
+            warnings.append(f"gap of {(item.next_ns - item.last_ns) * 1e-9:.4f} s in the data, from "
+                            f"t = {(item.last_ns - origin_ns) * 1e-9:.3f} to {(item.next_ns - origin_ns) * 1e-9:.3f} s, "
+                            f"longer than max_gap_s = {max_gap_s:g} s and not explained by a damaged part of the "
+                            f"file: the record has no samples there; evaluated on either side of it")
     if breaks:
         periods = split_at_breaks(window_records(records, start_s, end_s), breaks)
     else:
@@ -374,7 +382,7 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
         warnings.append(f"the record was evaluated in {len(evaluated)} intact period(s) "
                         f"({', '.join(f'{span}: {d:.3f} s' for span, d in evaluated)}) joined as ISO 2631-1 "
                         f"combines an exposure of several periods (RMS by energy, VDV by fourth powers, MTVV "
-                        f"and peaks by maximum); nothing was interpolated across the lost span(s), which "
+                        f"and peaks by maximum); nothing was interpolated across the lost span(s) or gap(s), which "
                         f"count in no index and not in the duration")
     report["source"] = {
         "bag": str(path),
@@ -397,7 +405,7 @@ def analyze_bag(path, channels=None, standard="iso2631-1", sample_rate_hz=None, 
         "periods": [{"span": span, "duration_s": d} for span, d in evaluated] if breaks else None,
         "warnings": warnings,
     }
-    return Analysis(str(path), report, signals, fs, warnings, partial=bool(bag_warnings or lost),
+    return Analysis(str(path), report, signals, fs, warnings, partial=bool(bag_warnings or lost or breaks),
                     weighted=weighted, transforms=transforms)
 
 
@@ -426,36 +434,74 @@ def _regular_period(records, fs, max_gap_s, warnings):
     return signals, common_start_s, resampled, gaps
 
 
-def lost_breaks(records, lost):
-    """Log-time cut points [ns] of the lost spans that fall between two samples of a record.
+@dataclass
+class Break:
+    """A stretch of the record with no samples, evaluated around: the intact periods on either side.
 
-    A lost span (a damaged chunk or record, :attr:`BagReader.lost_spans`)
-    whose log times lie between two samples that are further apart than
-    ``GAP_FACTOR`` record intervals is a break: the record is evaluated in
-    the intact periods on either side of it.  A span at the end (truncation)
-    or one that held none of the records' messages is no break.
+    Attributes
+    ----------
+    last_ns, next_ns : int
+        Sample times (the records' own time base) of the last sample before it and the first after
+        it, over every location.
+    lost : LostSpan or None
+        The damaged part of the file that explains it; None for a gap in the data itself (a foreign
+        record, longer than ``max_gap_s``).
+    """
+
+    last_ns: int
+    next_ns: int
+    lost: object = None
+
+
+def lost_breaks(records, lost, max_gap_s=None):
+    """Where the record is cut into intact periods: its gaps that a lost span explains, and (given
+    ``max_gap_s``) its gaps longer than that which nothing explains.
+
+    A gap of a record (samples further apart than ``GAP_FACTOR`` intervals)
+    is attributed to a lost span (a damaged chunk or record,
+    :attr:`BagReader.lost_spans`) when the span's log times meet the log times
+    of the samples on either side of it: the missing samples were in it.
+    The cut is in the records' own time base, as rosbag2's log times and the
+    header stamps need not agree (a recorder writes a sample after its stamp,
+    and chunks overlap in log time). Gaps of several locations that overlap
+    are one break. A span at the end (truncation) or one that held none of the
+    records' messages is no break.
+
+    Parameters
+    ----------
+    records : list of LocationRecord
+    lost : list of LostSpan
+    max_gap_s : float or None
+        Also break at gaps longer than this [s] that no lost span explains
+        (a foreign record's real gap); None: those stay errors downstream.
 
     Returns
     -------
-    list of int
-        Sorted start log times [ns] of the breaks.
+    list of Break
+        Sorted, not overlapping.
     """
     from crane_twin.comfort.timebase import GAP_FACTOR
 
-    cuts = set()
-    for span in lost:
-        if span.start_ns is None:
+    found = []
+    for r in records:
+        if r.times_ns.size < 2:
             continue
-        for r in records:
-            log = r.log_ns
-            i = int(np.searchsorted(log, span.start_ns, side="left")) - 1
-            if i < 0 or i + 1 >= log.size:
-                continue
-            step = float(np.median(np.diff(r.times_ns)))
-            if r.times_ns[i + 1] - r.times_ns[i] > GAP_FACTOR * step:
-                cuts.add(int(span.start_ns))
-                break
-    return sorted(cuts)
+        steps = np.diff(r.times_ns)
+        step = float(np.median(steps))
+        for i in np.flatnonzero(steps > GAP_FACTOR * step).tolist():
+            lo, hi = sorted((int(r.log_ns[i]), int(r.log_ns[i + 1])))
+            span = next((s for s in lost if s.start_ns is not None and s.end_ns is not None
+                         and s.start_ns <= hi and s.end_ns >= lo), None)
+            if span is not None or (max_gap_s is not None and steps[i] > max_gap_s * 1e9):
+                found.append(Break(int(r.times_ns[i]), int(r.times_ns[i + 1]), span))
+    merged = []
+    for item in sorted(found, key=lambda b: b.last_ns):
+        if merged and item.last_ns < merged[-1].next_ns:
+            top = merged[-1]
+            merged[-1] = Break(min(top.last_ns, item.last_ns), max(top.next_ns, item.next_ns), top.lost or item.lost)
+        else:
+            merged.append(item)
+    return merged
 
 
 def window_records(records, start_s, end_s):
@@ -477,15 +523,21 @@ def window_records(records, start_s, end_s):
     return out
 
 
-def split_at_breaks(records, cuts):
-    """The records cut into periods at the log times ``cuts`` [ns]; periods some
-    location has fewer than 2 samples of are left out."""
+def split_at_breaks(records, breaks):
+    """The records cut into periods at the :class:`Break` s (samples inside a break, which some
+    location still has, are left out so that every location covers the same periods); periods
+    some location has fewer than 2 samples of are left out."""
     periods = []
-    for k in range(len(cuts) + 1):
+    edges = [None] + list(breaks) + [None]
+    for before, after in zip(edges[:-1], edges[1:]):
         period = []
         for r in records:
-            number = np.searchsorted(cuts, r.log_ns, side="left")
-            period.append(_subset(r, number == k))
+            keep = np.ones(r.times_ns.size, dtype=bool)
+            if before is not None:
+                keep &= r.times_ns >= before.next_ns
+            if after is not None:
+                keep &= r.times_ns <= after.last_ns
+            period.append(_subset(r, keep))
         if all(r.times_ns.size >= 2 for r in period):
             periods.append(period)
     return periods
@@ -586,5 +638,5 @@ def write_plots(analysis, directory):
 
 
 __all__ = ["Analysis", "BAG_FORMS", "analyze_bag", "open_input", "choose_time_base", "common_window",
-           "distinct_times", "find_gaps", "lost_breaks", "own_rate", "read_locations", "split_at_breaks",
+           "Break", "distinct_times", "find_gaps", "lost_breaks", "own_rate", "read_locations", "split_at_breaks",
            "window_records", "write_analysis"]
