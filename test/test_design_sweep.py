@@ -3,6 +3,8 @@
 Runs are 2 s of the empty-grab cycle (E: the first motion starts at 0.5 s),
 long enough for the comfort evaluation's 1 s window and for motion.
 """
+import csv
+import io
 import json
 from pathlib import Path
 
@@ -113,6 +115,11 @@ def test_results_do_not_depend_on_jobs(tmp_path):
     one, two = _rows(tmp_path / "one"), _rows(tmp_path / "two")
     assert len(one) == 4
     _same_results(one, two)
+    # results.csv in the plan's order (stiffness, then friction), however the two workers finished
+    csv_keys = [[row["key"] for row in csv.DictReader(io.StringIO((tmp_path / name / "results.csv").read_text()))]
+                for name in ("one", "two")]
+    assert csv_keys[0] == csv_keys[1] == list(one)
+    assert "t15 [s]" in (tmp_path / "two" / "sweep.md").read_text()
     html = (tmp_path / "two" / "sweep.html").read_text()
     assert html.count("data:image/png;base64,") == 4  # two axes, heat map, Pareto front
     assert "Pareto front of sv_rms and seat_travel_z" in (tmp_path / "two" / "sweep.md").read_text()
@@ -150,7 +157,7 @@ def test_out_of_another_kind_is_refused(tmp_path, capsys):
     out.mkdir()
     (out / "notes.txt").write_text("mine")
     assert main(["sweep", "--vary", "seat.mass=100", "--cases", CASE, "--out", str(out), "--quiet"]) == 2
-    assert "holds no results.json" in capsys.readouterr().err
+    assert "notes.txt" in (err := capsys.readouterr().err) and "--overwrite" in err
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
 
 

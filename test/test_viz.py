@@ -8,6 +8,7 @@ binary message frames (opcode 1, subscription id, log time, CDR payload) itself.
 """
 import asyncio
 import json
+import logging
 import os
 import socket
 import struct
@@ -326,3 +327,32 @@ def test_replay_view_derives_tf_for_a_bag_without_it(viewed_run, tmp_path):
     tf = [decode_tf_message(data) for _log, data in got["/tf"]]
     assert tf and all(len(m) == 19 for m in tf) and all(log == m[0].stamp_ns for (log, _), m in zip(got["/tf"], tf))
     assert "crane/seat" in {t.child for t in decode_tf_message(got["/tf_static"][0][1])}
+
+
+def test_an_old_client_is_refused_with_a_hint_naming_the_subprotocol(caplog):
+    """foxglove-sdk accepts only foxglove.sdk.v1: a client offering foxglove.websocket.v1 (older
+    Foxglove, Lichtblick before its sdk.v1 support) gets HTTP 400, and the log says why (issue 18)."""
+    from crane_twin.view.server import HANDSHAKE_HINT, FoxgloveView
+
+    view = FoxgloveView(port=0).start()
+    url = view.url
+
+    async def connect(protocol):
+        try:
+            async with websockets.connect(url, subprotocols=[protocol]) as ws:
+                return ws.subprotocol
+        except websockets.InvalidStatus as error:
+            return error.response.status_code
+
+    try:
+        with caplog.at_level(logging.INFO, logger="foxglove.websocket.server"):
+            assert asyncio.run(connect("foxglove.websocket.v1")) == 400
+            deadline = time.monotonic() + 5
+            while "handshake failed" not in caplog.text and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert asyncio.run(connect(SUBPROTOCOL)) == SUBPROTOCOL
+    finally:
+        view.close()
+    refused = [r.getMessage() for r in caplog.records if "handshake failed" in r.getMessage()]
+    assert refused and all(HANDSHAKE_HINT in m for m in refused), caplog.text
+    assert "foxglove.sdk.v1" in HANDSHAKE_HINT and "foxglove.websocket.v1" in HANDSHAKE_HINT

@@ -11,7 +11,8 @@ def add_arguments(parser):
     parser.add_argument("--case", default=DEFAULT_CASE, help=f"load case, e.g. {DEFAULT_CASE} (see `crane-twin cases`); "
                         "a loaded case (-F) carries the log at its offset d")
     parser.add_argument("--config", type=Path, default=None, help="parameter file in config/crane.yaml's format")
-    parser.add_argument("--out", type=Path, default=None, help="write to this file (default: standard output)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="write to this file, replacing it if it exists (default: standard output)")
 
 
 def run(args) -> int:

@@ -32,6 +32,7 @@ from crane_twin.design.store import atomic_write_text
 from crane_twin.design.variants import apply_assignments, check_path
 from crane_twin.errors import ConfigError
 from crane_twin.model.parameters import parameters_from_dict
+from crane_twin.report.plots import save_figure
 
 __all__ = ["write_outputs", "best_parameter_tree", "history_rows", "comfort_rows", "OUTPUT_FILES"]
 
@@ -147,7 +148,7 @@ def _write_plot(path, result):
     ax.legend(fontsize=8)
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.png")
-    fig.savefig(tmp, dpi=110)
+    save_figure(fig, tmp, dpi=110)
     plt.close(fig)
     os.replace(tmp, path)
 

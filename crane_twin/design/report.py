@@ -26,6 +26,7 @@ from crane_twin.design.record import INDEX_COLUMNS
 from crane_twin.design.store import atomic_write_text
 from crane_twin.errors import ConfigError
 from crane_twin.outputs import staged_directory
+from crane_twin.report.plots import save_figure
 from crane_twin.report.render import format_number
 
 __all__ = ["NUMERIC_INDICES", "MAXIMISED", "check_objectives", "pareto_front", "variant_table", "write_sweep_report"]
@@ -37,6 +38,16 @@ MAXIMISED = frozenset({"t15"})
 #: Rows listed in the report's table (all are in results.csv).
 MAX_TABLE_ROWS = 500
 _TABLE_INDICES = ("sv_rms", "sv_vdv", "t15", "comfort_class", "pv_rms.seat", "seat_travel_z", "friction_energy")
+#: Units of result columns, for table headers (crane_twin.design.record's docstring).
+_UNITS = {"sv_rms": "m/s²", "sv_vdv": "m/s^1.75", "t15": "s", "seat_travel_x": "m", "seat_travel_y": "m",
+          "seat_travel_z": "m", "friction_energy": "J"}
+
+
+def _titled(column: str) -> str:
+    """A column with its unit, for a table header: ``t15 [s]``."""
+    unit = _UNITS.get(column) or ("m/s²" if column.startswith("pv_rms.") else
+                                  "m/s^1.75" if column.startswith("pv_vdv.") else None)
+    return f"{column} [{unit}]" if unit else column
 
 
 def check_objectives(text: str) -> tuple:
@@ -108,7 +119,7 @@ def _save(fig, path):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=80)
+    save_figure(fig, path, dpi=80)
 
 
 def plot_axis(path, rows, axis, others=(), lines=True):
@@ -279,7 +290,7 @@ def _blocks(plan, rows, counts_text, objectives, plot_dir):
                            f"{r['case']} {', '.join(f'{c}={_fmt(r.get(c))}' for c in cols)}: "
                            f"{r.get('convergence_index')} moved {100 * r.get('convergence_max_change', 0):.1f} %"
                            for r in converged[:20]) if converged else "")))
-    header = cols + ["case", "status"] + list(_TABLE_INDICES) + (["converged"] if plan.settings.get("check_convergence") else [])
+    header = cols + ["case", "status"] + [_titled(c) for c in _TABLE_INDICES] + (["converged"] if plan.settings.get("check_convergence") else [])
     table = [[_fmt(r.get(c)) for c in cols] + [r.get("case", r.get("base_case", "")), r.get("status", "")]
              + [_fmt(r.get(c)) for c in _TABLE_INDICES]
              + ([_fmt(r.get("converged"))] if plan.settings.get("check_convergence") else []) for r in rows]
@@ -301,7 +312,7 @@ def _blocks(plan, rows, counts_text, objectives, plot_dir):
             if r["base_case"] not in best or r["sv_rms"] < best[r["base_case"]]["sv_rms"]:
                 best[r["base_case"]] = r
         blocks += [("h2", "Lowest SV_RMS per case"),
-                   ("table", ["case"] + cols + ["sv_rms", "t15", "seat_travel_z"],
+                   ("table", ["case"] + cols + [_titled(c) for c in ("sv_rms", "t15", "seat_travel_z")],
                     [[r["case"]] + [_fmt(r.get(c)) for c in cols] + [_fmt(r["sv_rms"]), _fmt(r["t15"]),
                                                                      _fmt(r["seat_travel_z"])] for r in best.values()])]
     if objectives:
@@ -312,7 +323,7 @@ def _blocks(plan, rows, counts_text, objectives, plot_dir):
             blocks += [("h2", f"Pareto front of {objectives[0]} and {objectives[1]}"),
                        ("p", "Each variant's worst value over the cases (largest; smallest for t15); "
                              f"{len(front)} of {len(table_v)} variants are not dominated."),
-                       ("table", design_cols + list(objectives),
+                       ("table", design_cols + [_titled(o) for o in objectives],
                         [[_fmt(v) for v in table_v[i][0]] + [_fmt(v) for v in table_v[i][1]] for i in front])]
             if plot_dir is not None:
                 plot_pareto(plot_dir / "pareto.png", table_v, front, objectives)

@@ -114,6 +114,7 @@ class ResultStore:
     def __init__(self, directory):
         self.directory = Path(directory)
         self.rows = {}
+        self._planned = {}  # key -> rank of the order rows are written in (plan)
         path = self.json_path
         if path.exists():
             try:
@@ -156,6 +157,18 @@ class ResultStore:
         """The keys of ``keys`` not yet done, in order, each once."""
         return [k for k in dict.fromkeys(keys) if not self.is_done(k, need_convergence)]
 
+    def plan(self, keys) -> None:
+        """Rows of ``keys`` (a study's plan) are written in this order, whatever order they finish
+        in; rows of other keys (earlier studies) follow, as they were. Repeated calls append."""
+        for key in keys:
+            self._planned.setdefault(key, len(self._planned))
+
+    def ordered(self) -> list:
+        """The rows as written: planned keys in plan order, then the others in their order."""
+        rank = self._planned
+        rows = list(self.rows.values())
+        return sorted(rows, key=lambda row: (0, rank[row["key"]]) if row["key"] in rank else (1, 0))
+
     def add(self, row: dict) -> None:
         """Store a finished row (replacing one of the same key) and rewrite both files."""
         self.rows[row["key"]] = row
@@ -170,7 +183,7 @@ class ResultStore:
 
     def csv_text(self, rows=None) -> str:
         """The rows as CSV (header of :meth:`columns`; empty cells for None or missing)."""
-        rows = list(self.rows.values()) if rows is None else list(rows)
+        rows = self.ordered() if rows is None else list(rows)
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         cols = self.columns(rows)
@@ -182,6 +195,6 @@ class ResultStore:
     def write(self) -> None:
         """Rewrite ``results.json`` and ``results.csv`` atomically."""
         self.directory.mkdir(parents=True, exist_ok=True)
-        rows = list(self.rows.values())
+        rows = self.ordered()
         atomic_write_text(self.json_path, json.dumps({"schema": RESULTS_SCHEMA, "rows": rows}, indent=1) + "\n")
         atomic_write_text(self.csv_path, self.csv_text(rows))

@@ -179,6 +179,7 @@ def run_sweep(plan: SweepPlan, store, executor, on_row=None) -> RunCounts:
         Called after each row is stored (progress display).
     """
     start = time.perf_counter()
+    store.plan(plan.keys)  # results.csv in the plan's order, not the order the runs finish in
     need = plan.settings.get("check_convergence", False)
     todo_keys = set(store.missing(plan.keys, need))
     todo = [(t, k) for t, k in zip(plan.tasks, plan.keys) if k in todo_keys]

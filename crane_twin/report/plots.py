@@ -6,12 +6,24 @@ Every function takes plain arrays and writes one PNG.
 """
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import ScalarFormatter
 
 from crane_twin.report.paper import AXES, TABLE_LOCATION_TITLES
 
 _DPI = 100
 _RAW_COLOR = "0.6"
 _WEIGHTED_COLOR = "tab:blue"
+
+
+def save_figure(fig, path, **options):
+    """``fig.savefig(path, **options)`` with tick labels as plain numbers: matplotlib's offset
+    labels ("1e-5+9.81") would sit over the axes' titles, and read as part of them."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            formatter = axis.get_major_formatter()
+            if isinstance(formatter, ScalarFormatter):
+                formatter.set_useOffset(False)
+    fig.savefig(path, **options)
 
 
 def _title(location):
@@ -42,7 +54,7 @@ def plot_time_histories(path, location, sample_rate_hz, raw, weighted):
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"{_title(location)}: acceleration time histories")
-    fig.savefig(path)
+    save_figure(fig, path)
 
 
 def amplitude_spectrum(signal, sample_rate_hz):
@@ -80,7 +92,7 @@ def plot_spectra(path, location, sample_rate_hz, raw, weighted, f_max_hz=80.0):
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("frequency [Hz]")
     fig.suptitle(f"{_title(location)}: amplitude spectra")
-    fig.savefig(path)
+    save_figure(fig, path)
 
 
 def plot_weightings(path, curves):
@@ -101,7 +113,7 @@ def plot_weightings(path, curves):
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
     fig.suptitle("frequency weightings used")
-    fig.savefig(path)
+    save_figure(fig, path)
 
 
 def plot_indices(path, report):
@@ -128,7 +140,7 @@ def plot_indices(path, report):
     right.set_ylabel("T15 [h]")
     right.grid(True, axis="y", lw=0.3)
     fig.suptitle("point and seat values; time to VDV = 15 m/s^1.75")
-    fig.savefig(path)
+    save_figure(fig, path)
 
 
 def plot_study(path, names, sv_rms, sv_vdv, t15_s):
@@ -157,4 +169,4 @@ def plot_study(path, names, sv_rms, sv_vdv, t15_s):
     bottom.grid(True, axis="y", which="both", lw=0.3)
     bottom.set_xticks(x, names, rotation=60, ha="right", fontsize=8)
     fig.suptitle("SV_RMS, SV_VDV and T15 across load cases (paper Fig. 11)")
-    fig.savefig(path)
+    save_figure(fig, path)

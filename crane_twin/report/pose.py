@@ -13,9 +13,14 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from crane_twin.report.plots import save_figure
+
 from crane_twin.robot.frames import BODY_FRAMES, LOG_FRAME, POINT_FRAMES
 
-__all__ = ["KEY_INSTANTS_S", "ARM_FRAMES", "arm_points", "plot_pose"]
+#: Two instants whose arm points lie this close [m] are drawn as one pose.
+SAME_POSE_M = 0.005
+
+__all__ = ["SAME_POSE_M", "KEY_INSTANTS_S", "ARM_FRAMES", "arm_points", "plot_pose"]
 
 #: The paper's Fig. 3 instants [s].
 KEY_INSTANTS_S = (0.0, 2.0, 5.0, 9.0, 13.0)
@@ -59,14 +64,22 @@ def plot_pose(path, tree, start_ns, end_ns, instants_s=KEY_INSTANTS_S):
     drawn = [t for t in instants_s if origin + t * 1e9 <= end_ns] or [0.0]
     fig = Figure(figsize=(11, 5.2), dpi=100, layout="constrained")
     side, top = fig.subplots(1, 2)
-    for k, t in enumerate(drawn):
-        t_ns = origin + int(round(t * 1e9))
-        line, points = arm_points(tree, t_ns)
+    # Instants at which the arm stands where it stood at the one before (it has not moved yet:
+    # t = 0 and 2 s of the cycle) are one line labelled with both, not one hidden under the other.
+    poses = []
+    for t in drawn:
+        line, points = arm_points(tree, origin + int(round(t * 1e9)))
+        if poses and np.max(np.abs(line - poses[-1][1])) < SAME_POSE_M:
+            poses[-1][0].append(t)
+        else:
+            poses.append(([t], line, points))
+    for k, (times, line, points) in enumerate(poses):
         color = _COLORS[k % len(_COLORS)]
+        label = f"t = {', '.join(f'{t:g}' for t in times)} s" + (" (not moved)" if len(times) > 1 else "")
         for ax, (i, j) in ((side, (0, 2)), (top, (0, 1))):
-            # earlier instants drawn wider, so an arm that has not moved yet still shows beneath
-            ax.plot(line[:, i], line[:, j], "-o", color=color, lw=1.5 + 1.2 * (len(drawn) - 1 - k), ms=3,
-                    label=f"t = {t:g} s", zorder=2 + k)
+            # earlier instants drawn wider, so an arm that has moved little still shows beneath
+            ax.plot(line[:, i], line[:, j], "-o", color=color, lw=1.5 + 1.2 * (len(poses) - 1 - k), ms=3,
+                    label=label, zorder=2 + k)
             ax.plot(line[-1, i], line[-1, j], "s", color=color, ms=7)  # grapple / log
             for carrier, point in points.values():
                 ax.plot([carrier[i], point[i]], [carrier[j], point[j]], ":", color=color, lw=1)
@@ -83,5 +96,5 @@ def plot_pose(path, tree, start_ns, end_ns, instants_s=KEY_INSTANTS_S):
         ax.set_title(title)
     side.legend(fontsize=8, loc="best")
     fig.suptitle("crane pose from the bag's /tf at the cycle's key instants (paper Fig. 3)")
-    fig.savefig(path)
+    save_figure(fig, path)
     return drawn

@@ -16,18 +16,44 @@ foxglove_bridge does with ``use_sim_time``.
 """
 from __future__ import annotations
 
+import logging
 import threading
 
 from crane_twin.bag import message_definition
 from crane_twin.errors import CraneTwinError
 
-__all__ = ["FoxgloveView", "ViewError", "DEFAULT_PORT", "SUBPROTOCOL", "check_port"]
+__all__ = ["FoxgloveView", "ViewError", "DEFAULT_PORT", "HANDSHAKE_HINT", "SUBPROTOCOL", "check_port",
+           "hint_refused_clients"]
 
 DEFAULT_PORT = 8765
 #: Smallest step of the broadcast time [ns of data time]: 10 ms, the /clock period.
 TIME_STEP_NS = 10_000_000
 #: The WebSocket subprotocol foxglove-sdk speaks (Foxglove's app and the tests connect with it).
+#: foxglove-sdk 0.30 accepts only it (and its ``.1`` revision); its ``start_server`` has no
+#: option to offer ``foxglove.websocket.v1`` too, which older clients ask for (docs/view.md).
 SUBPROTOCOL = "foxglove.sdk.v1"
+#: The logger foxglove-sdk reports a refused client on ("Dropping client ...: handshake failed").
+SDK_SERVER_LOGGER = "foxglove.websocket.server"
+HANDSHAKE_HINT = (f"hint: this server speaks the WebSocket subprotocol {SUBPROTOCOL} (foxglove-sdk); a client "
+                  "that offers only foxglove.websocket.v1 (an older Foxglove app, Lichtblick before its "
+                  f"{SUBPROTOCOL} support, a ws-protocol client) is refused with HTTP 400: update the client "
+                  "(docs/view.md)")
+
+
+class _HandshakeHint(logging.Filter):
+    """Adds :data:`HANDSHAKE_HINT` to foxglove-sdk's "handshake failed" record, which names no reason."""
+
+    def filter(self, record):
+        if "handshake failed" in record.getMessage() and HANDSHAKE_HINT not in record.getMessage():
+            record.msg, record.args = f"{record.getMessage()}; {HANDSHAKE_HINT}", ()
+        return True
+
+
+def hint_refused_clients() -> None:
+    """Install the hint on foxglove-sdk's server logger (once per process)."""
+    logger = logging.getLogger(SDK_SERVER_LOGGER)
+    if not any(isinstance(f, _HandshakeHint) for f in logger.filters):
+        logger.addFilter(_HandshakeHint())
 
 
 class ViewError(CraneTwinError):
@@ -109,6 +135,7 @@ class FoxgloveView:
         self.server = None
         self.host = host
         self.port = port
+        hint_refused_clients()
 
     def start(self) -> "FoxgloveView":
         """Start serving (idempotent); :attr:`port` is then the bound port.
