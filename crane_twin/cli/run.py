@@ -12,7 +12,9 @@ and leaves in DIR:
 - ``logs/<node>.log``: each node's output.
 
 Nothing in DIR changes until the run is complete: the nodes write into a
-staging folder beside it, which replaces DIR whole at the end. A failed or
+staging folder beside it, which replaces DIR whole at the end (a DIR holding
+files that are not a run's is refused, or with ``--overwrite`` only the run's
+own files are replaced: :func:`crane_twin.outputs.commit_directory`). A failed or
 interrupted run leaves DIR as it was; what it did write (a finished bag,
 the logs) goes to DIR itself if DIR was empty or absent, else to
 ``DIR.partial`` beside it (docs/failure.md). The bag's state is checked on
