@@ -106,3 +106,15 @@ def test_another_commands_output_is_not_taken_as_own(tmp_path, capsys):
     assert main(_argv("sweep", out, tmp_path)) == 2
     line = _one_line(capsys.readouterr().err)
     assert "summary.json" in line and "--overwrite" in line
+
+
+def test_run_with_overwrite_keeps_the_users_files_and_its_own_rerun_replaces_only_its_own(tmp_path):
+    """The one ROS run of this file: crane-twin run into a folder of user files with --overwrite."""
+    out = tmp_path / "mynotes"
+    before = _user_folder(out)
+    argv = _argv("run", out, tmp_path) + ["--overwrite"]
+    assert main(argv) == 0
+    after = _snapshot(out)
+    assert {k: v for k, v in after.items() if k in before} == before
+    assert {"run.mcap", "metadata.yaml", "report.json", "logs/simulator.log"} <= set(after)
+    assert not list(tmp_path.glob(".*"))  # no staging or backup folder left beside it

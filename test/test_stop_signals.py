@@ -2,6 +2,7 @@
 the finished rows or files are kept, one line says what, exit 128 + signal, and nothing the
 command started survives it. Survivors are found by an environment marker that the command
 and every process it starts inherit (/proc/<pid>/environ)."""
+import json
 import os
 import signal
 import socket
@@ -123,6 +124,12 @@ def test_replay_stops_on_sigterm_while_playing(tmp_path):
 
     bag = tmp_path / "sim"
     assert main(["run", "--case", CASE, "--duration", "1.5", "--out", str(bag), "--quiet"]) == 0
+    # 1.5 s: the crane has not moved; online (the comfort node) and offline (analyze) say "at rest"
+    assert main(["analyze", str(bag / "run.mcap"), "--out", str(tmp_path / "a"), "--no-plots"]) == 0
+    online, offline = (json.loads((d / "report.json").read_text()) for d in (bag, tmp_path / "a"))
+    for report in (online, offline):
+        assert report["at_rest"] is True and report["sv_rms"] is None and report["comfort_class"] is None
+        assert all(report["locations"][loc][ax]["crest_factor"] is None for loc in report["locations"] for ax in "xyz")
     with socket.socket() as probe:  # a free port for the viewer
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
