@@ -29,8 +29,18 @@ import signal
 import time
 from pathlib import Path
 
-__all__ = ["STOP_SIGNALS", "Stopped", "StopSignals", "begin", "die_with_parent", "end_started_processes",
-           "exit_code", "first_signal", "mark_reported", "signal_label"]
+__all__ = [
+    "STOP_SIGNALS",
+    "StopSignals",
+    "Stopped",
+    "begin",
+    "die_with_parent",
+    "end_started_processes",
+    "exit_code",
+    "first_signal",
+    "mark_reported",
+    "signal_label",
+]
 
 #: The signals that stop a command.
 STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
@@ -149,6 +159,7 @@ def begin() -> None:
     caller's), and this process becomes a child subreaper."""
     global _present_at_start
     _present_at_start = frozenset(descendants())
+    _received.clear()  # an earlier command's, in this process
     _prctl(_PR_SET_CHILD_SUBREAPER, 1)
 
 

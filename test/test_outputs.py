@@ -4,8 +4,14 @@ from pathlib import Path
 
 import pytest
 
-from crane_twin.outputs import (OutputError, check_target, foreign_files, manifest_name, own_files,
-                               staged_directory)
+from crane_twin.outputs import (
+    OutputError,
+    check_target,
+    foreign_files,
+    manifest_name,
+    own_files,
+    staged_directory,
+)
 
 
 def _snapshot(folder):
@@ -55,9 +61,8 @@ def test_refuses_a_folder_of_user_files_and_names_the_way_out(tmp_path):
     message = str(caught.value)
     assert str(target) in message and "--overwrite" in message and "\n" not in message
     assert "empty/" in message and "sub/" in message and "thesis.txt" in message
-    with pytest.raises(OutputError):
-        with staged_directory(target, "simulate") as staging:
-            (staging / "summary.json").write_text("{}")
+    with pytest.raises(OutputError), staged_directory(target, "simulate") as staging:
+        (staging / "summary.json").write_text("{}")
     assert _snapshot(target) == before and (target / "empty").is_dir()
     assert check_target(tmp_path / "new", "simulate") == tmp_path / "new"
 

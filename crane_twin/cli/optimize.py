@@ -2,7 +2,6 @@
 import argparse
 import os
 import sys
-from pathlib import Path
 
 from crane_twin.cli.options import add_out_arguments
 from crane_twin.cli.sweep import add_run_arguments
@@ -74,8 +73,14 @@ class _Progress:
 
 def run(args) -> int:
     from crane_twin.design.designs import check_option
-    from crane_twin.design.optimize import (Problem, StoreEvaluator, optimize, parse_bound, parse_constraint,
-                                            parse_objective)
+    from crane_twin.design.optimize import (
+        Problem,
+        StoreEvaluator,
+        optimize,
+        parse_bound,
+        parse_constraint,
+        parse_objective,
+    )
     from crane_twin.design.optimize_report import write_outputs
     from crane_twin.design.store import ResultStore, check_results_folder
     from crane_twin.design.sweep import parse_cases

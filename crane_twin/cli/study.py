@@ -13,13 +13,18 @@ results is kept unchanged and the cases' messages are printed).
 import fnmatch
 import sys
 import time
-from pathlib import Path
 
+from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.errors import ConfigError
-from crane_twin.outputs import check_target, commit_directory, output_errors, partial_folder, staged_directory
+from crane_twin.outputs import (
+    check_target,
+    commit_directory,
+    output_errors,
+    partial_folder,
+    staged_directory,
+)
 from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
 from crane_twin.stop import mark_reported, signal_label
-from crane_twin.cli.options import add_out_arguments, number
 
 
 def add_arguments(parser):
@@ -76,8 +81,8 @@ def select_cases(patterns):
 
 def run(args):
     from crane_twin.study.executor import make_executor
-    from crane_twin.study.progress import Progress
     from crane_twin.study.inprocess import config_argument, run_case_in_process
+    from crane_twin.study.progress import Progress
     from crane_twin.study.runner import CaseOutcome, CaseTask, run_case
     from crane_twin.study.summary import write_study
 

@@ -4,8 +4,8 @@ import os
 import sys
 from pathlib import Path
 
-from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cli.options import add_out_arguments
+from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.stop import mark_reported, signal_label
 
 EPILOG = """PATH: a numeric leaf of config/crane.yaml (seat.support_stiffness), one element
@@ -59,7 +59,12 @@ def run(args) -> int:
     from crane_twin.design.designs import check_option
     from crane_twin.design.report import check_objectives, write_sweep_report
     from crane_twin.design.store import ResultStore, check_results_folder
-    from crane_twin.design.sweep import parse_cases, plan_sweep, run_sweep, sweep_executor
+    from crane_twin.design.sweep import (
+        parse_cases,
+        plan_sweep,
+        run_sweep,
+        sweep_executor,
+    )
     from crane_twin.design.variants import parse_vary
     from crane_twin.model.parameters import load_parameters
 

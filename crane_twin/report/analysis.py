@@ -10,6 +10,7 @@ is kept in the report's ``source`` block, which report.md shows.
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import itertools
 import math
 
 import numpy as np
@@ -529,7 +530,7 @@ def split_at_breaks(records, breaks):
     some location has fewer than 2 samples of are left out."""
     periods = []
     edges = [None] + list(breaks) + [None]
-    for before, after in zip(edges[:-1], edges[1:]):
+    for before, after in itertools.pairwise(edges):
         period = []
         for r in records:
             keep = np.ones(r.times_ns.size, dtype=bool)

@@ -14,13 +14,12 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from crane_twin.report.plots import save_figure
-
 from crane_twin.robot.frames import BODY_FRAMES, LOG_FRAME, POINT_FRAMES
 
 #: Two instants whose arm points lie this close [m] are drawn as one pose.
 SAME_POSE_M = 0.005
 
-__all__ = ["SAME_POSE_M", "KEY_INSTANTS_S", "ARM_FRAMES", "arm_points", "plot_pose"]
+__all__ = ["ARM_FRAMES", "KEY_INSTANTS_S", "SAME_POSE_M", "arm_points", "plot_pose"]
 
 #: The paper's Fig. 3 instants [s].
 KEY_INSTANTS_S = (0.0, 2.0, 5.0, 9.0, 13.0)

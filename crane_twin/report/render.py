@@ -126,8 +126,8 @@ def _summary_lines(report):
         ("comfort class (ISO 2631-1 Annex C)", report.get("comfort_class")),
     ]
     if report.get("at_rest"):
-        lines[3:7] = [("SV_RMS, SV_VDV, T15, comfort class", f"{AT_REST} (every SV axis's weighted RMS is below "
-                                                              f"the floor; see the notes)")]
+        lines[3:7] = [("SV_RMS, SV_VDV, T15, comfort class",
+                       f"{AT_REST} (every SV axis's weighted RMS is below the floor; see the notes)")]
     return [(k, v) for k, v in lines if v is not None]
 
 
