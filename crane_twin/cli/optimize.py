@@ -27,7 +27,7 @@ def add_arguments(parser):
     parser.add_argument("--cases", required=True, metavar="LIST",
                         help="load cases: names, 'all' or patterns, comma-separated")
     parser.add_argument("--budget", required=True, help="trials (each: one variant over every case)")
-    add_out_arguments(parser, "results folder", "resumed (an optimize's or sweep's results.json: runs done are not run again)")
+    add_out_arguments(parser, "results folder", "resumed, runs done not run again (an optimize or sweep results.json)")
     parser.add_argument("--seed", default="0", help="sampler seed (default 0)")
     parser.add_argument("--batch", default="4",
                         help="trials evaluated at once (default 4; fixed, so results do not depend on --jobs)")

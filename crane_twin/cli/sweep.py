@@ -33,7 +33,7 @@ def add_arguments(parser):
                         help="an axis of the study (repeat for more axes)")
     parser.add_argument("--cases", required=True, metavar="LIST",
                         help="load cases: names, 'all' or patterns, comma-separated (D1-F2-d20-F,D1-F?-d0-*)")
-    add_out_arguments(parser, "results folder", "resumed (a sweep's or optimize's results.json: rows done are not run again)")
+    add_out_arguments(parser, "results folder", "resumed, rows done not run again (a sweep or optimize results.json)")
     parser.add_argument("--design", default="grid", help="grid (every combination, default) or lhs (Latin hypercube)")
     parser.add_argument("--samples", default=None, help="points of --design lhs")
     parser.add_argument("--seed", default="0", help="seed of --design lhs (default 0)")
