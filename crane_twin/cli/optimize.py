@@ -2,10 +2,11 @@
 import argparse
 import os
 import sys
-from pathlib import Path
 
+from crane_twin.cli.options import add_out_arguments
 from crane_twin.cli.sweep import add_run_arguments
 from crane_twin.errors import ConfigError
+from crane_twin.stop import mark_reported, signal_label
 
 EPILOG = """PATH: a numeric leaf of config/crane.yaml or one element of it (seat.support_damping[2]);
 range LOW:HIGH, LOW:HIGH:log, or factors of the file's value x0.5:x2.
@@ -26,8 +27,7 @@ def add_arguments(parser):
     parser.add_argument("--cases", required=True, metavar="LIST",
                         help="load cases: names, 'all' or patterns, comma-separated")
     parser.add_argument("--budget", required=True, help="trials (each: one variant over every case)")
-    parser.add_argument("--out", required=True, type=Path,
-                        help="results folder (an existing one of optimize or sweep is resumed)")
+    add_out_arguments(parser, "results folder", "resumed, runs done not run again (an optimize or sweep results.json)")
     parser.add_argument("--seed", default="0", help="sampler seed (default 0)")
     parser.add_argument("--batch", default="4",
                         help="trials evaluated at once (default 4; fixed, so results do not depend on --jobs)")
@@ -73,8 +73,14 @@ class _Progress:
 
 def run(args) -> int:
     from crane_twin.design.designs import check_option
-    from crane_twin.design.optimize import (Problem, StoreEvaluator, optimize, parse_bound, parse_constraint,
-                                            parse_objective)
+    from crane_twin.design.optimize import (
+        Problem,
+        StoreEvaluator,
+        optimize,
+        parse_bound,
+        parse_constraint,
+        parse_objective,
+    )
     from crane_twin.design.optimize_report import write_outputs
     from crane_twin.design.store import ResultStore, check_results_folder
     from crane_twin.design.sweep import parse_cases
@@ -95,7 +101,7 @@ def run(args) -> int:
                       seed=check_option("seed", args.seed), batch=check_option("batch", args.batch),
                       duration_s=check_option("duration", args.duration))
     jobs = check_option("jobs", args.jobs) if args.jobs is not None else (os.cpu_count() or 1)
-    out = check_results_folder(args.out, "optimize or sweep")
+    out = check_results_folder(args.out, "optimize", args.overwrite)
     store = ResultStore(out)  # loads (and checks) an earlier run's results
 
     settings = {"vary": list(args.vary), "objective": objective.name, "direction": objective.direction,
@@ -113,11 +119,14 @@ def run(args) -> int:
     progress = _Progress(problem, args.quiet)
     try:
         result = optimize(problem, evaluate, params, progress, progress.checking)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
+        if executor is not None:
+            executor.close(cancel=True)
         progress.close()
         store.write()
-        print(f"crane-twin optimize: interrupted; {out / 'results.json'} holds the {len(store)} runs finished; "
-              f"the same command resumes", file=sys.stderr)
+        print(f"crane-twin optimize: interrupted ({signal_label(error)}); kept {out / 'results.json'} with the "
+              f"{len(store)} runs finished; the same command resumes", file=sys.stderr)
+        mark_reported(error)
         raise
     finally:
         if executor is not None:
@@ -139,5 +148,6 @@ def run(args) -> int:
     if not best.feasible:
         print("crane-twin optimize: warning: no trial met the constraints; best.yaml is the least infeasible",
               file=sys.stderr)
-    print(f"wrote {out / 'best.yaml'}, {out / 'optimize.md'} ({result.ran} runs now, {result.reused} reused)")
+    reused = f", {result.reused} found in {out} from before" if result.reused else ""
+    print(f"wrote {out / 'best.yaml'}, {out / 'optimize.md'} ({result.ran} runs now{reused})")
     return 0 if best.feasible else 1

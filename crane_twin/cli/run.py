@@ -12,7 +12,9 @@ and leaves in DIR:
 - ``logs/<node>.log``: each node's output.
 
 Nothing in DIR changes until the run is complete: the nodes write into a
-staging folder beside it, which replaces DIR whole at the end. A failed or
+staging folder beside it, which replaces DIR whole at the end (a DIR holding
+files that are not a run's is refused, or with ``--overwrite`` only the run's
+own files are replaced: :func:`crane_twin.outputs.commit_directory`). A failed or
 interrupted run leaves DIR as it was; what it did write (a finished bag,
 the logs) goes to DIR itself if DIR was empty or absent, else to
 ``DIR.partial`` beside it (docs/failure.md). The bag's state is checked on
@@ -41,8 +43,9 @@ from pathlib import Path
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import ConfigError, CraneTwinError
-from crane_twin.outputs import check_target, new_staging, replace_directory
-from crane_twin.cli.options import number
+from crane_twin.stop import STOP_SIGNALS, StopSignals, die_with_parent, mark_reported, signal_label
+from crane_twin.outputs import check_target, commit_directory, new_staging, partial_folder
+from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.model.precompile import announce_compile
 from crane_twin.study.domains import lease_domain, share_domain
 
@@ -62,7 +65,7 @@ class RunError(CraneTwinError):
 
 def add_arguments(parser):
     parser.add_argument("--case", default=DEFAULT_CASE, help=f"load case (default {DEFAULT_CASE}; see `crane-twin cases`)")
-    parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
+    add_out_arguments(parser, "output folder: run.mcap, metadata.yaml, report.json, logs/")
     parser.add_argument("--duration", type=number("duration"), default=RUN_DURATION_S,
                         help=f"simulated time [s] (default {RUN_DURATION_S:g}; comfort indices at t = 13 s "
                              "or the end of a shorter run)")
@@ -180,14 +183,9 @@ def _batch_and_die_with_parent():
 
 
 def _die_with_parent():
-    """preexec_fn: the child gets SIGTERM if crane-twin run dies (Linux prctl PR_SET_PDEATHSIG),
-    and the signals that were blocked while it was spawned (:func:`_spawning`) back."""
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-    try:
-        import ctypes
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
-    except (OSError, AttributeError):  # not Linux: rely on the normal stop path
-        pass
+    """preexec_fn: the child gets SIGTERM if crane-twin run dies, and the signals blocked while it
+    was spawned (:func:`_spawning`) back (:func:`crane_twin.stop.die_with_parent`)."""
+    die_with_parent()
 
 
 class Child:
@@ -247,49 +245,12 @@ def _check(args):
             raise ConfigError(f"--params {p}: no such file")
     for p in [nodes_config_path(), *args.params]:
         load_ros_parameter_file(p)  # bounded, strict: one line before any node starts
-    return check_target(args.out)
-
-
-#: The signals that stop a run (Ctrl-C, `kill`).
-STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
-
-
-class _StopSignals:
-    """SIGINT and SIGTERM stop the run: the first raises KeyboardInterrupt, later ones wait.
-
-    Installed over whatever disposition the process inherited: a shell
-    running ``crane-twin run &`` from a script starts it with SIGINT
-    ignored, and it must still stop on SIGINT. Once stopping (the first
-    signal, a failure or the end), further signals are noted and ignored, so
-    that they cannot cut short the nodes' stop or the bag's check. A
-    context manager: the previous handlers come back when the run is over
-    (``crane_twin.cli.main`` may be called in-process, e.g. by tests).
-    """
-
-    def __init__(self):
-        self.stopping = False
-        self.received = []
-        self._previous = {}
-
-    def __enter__(self):
-        for sig in STOP_SIGNALS:
-            self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def __exit__(self, *exc):
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
-
-    def _handle(self, signum, frame):
-        self.received.append(signal.Signals(signum).name)
-        if not self.stopping:
-            self.stopping = True
-            raise KeyboardInterrupt
+    return check_target(args.out, "run", args.overwrite)
 
 
 @contextlib.contextmanager
 def _spawning():
-    """Block SIGINT/SIGTERM while a child is spawned and registered (the child unblocks them).
+    """Block the stop signals while a child is spawned and registered (the child unblocks them).
 
     A signal arriving in the middle of Popen would otherwise leave a child
     started but unknown to the stop path; blocked, it is delivered (and
@@ -331,17 +292,9 @@ def ros_domain(domain_id=None):
         yield leased, "leased: free on this host; set ROS_DOMAIN_ID or --domain-id to share one", True
 
 
-def partial_folder(target: Path) -> Path:
-    """Where a failed or interrupted run leaves what it wrote: ``target`` itself if it is
-    absent or empty (nothing to lose), else ``<target>.partial`` beside it."""
-    if not target.exists() or not any(target.iterdir()):
-        return target
-    return target.with_name(target.name + ".partial")
-
-
 def run(args) -> int:
     # First: from here on SIGINT/SIGTERM stop the run through one path.
-    with _StopSignals() as signals:
+    with StopSignals() as signals:
         target = _check(args)
         with ros_domain(args.domain_id) as (domain, how, leased):
             staging = new_staging(target)
@@ -416,17 +369,18 @@ def _keep_partial(staging, target, keep, error):
     bag = finish_bag(staging / "run.mcap")
     replaced = keep != target and keep.exists()
     try:
-        replace_directory(staging, keep)
+        commit_directory(staging, keep, "run")
         where = keep
     except CraneTwinError as move_error:
         where = staging
         print(f"crane-twin run: {move_error}; the partial run stays in {staging}", file=sys.stderr)
-    what = "interrupted" if isinstance(error, KeyboardInterrupt) else "failed"
+    what = f"interrupted ({signal_label(error)})" if isinstance(error, KeyboardInterrupt) else "failed"
     old = "" if keep == target else f"; {target} (the earlier run) is unchanged"
     if replaced and where == keep:
         old += f" (an earlier partial run in {keep.name} was replaced)"
     print(f"crane-twin run: {what}; kept what it wrote in {where}: run.mcap: {bag.describe()}{old}",
           file=sys.stderr, flush=True)
+    mark_reported(error)
 
 
 def _finish(args, staging, target, wall, names) -> int:
@@ -442,7 +396,7 @@ def _finish(args, staging, target, wall, names) -> int:
                      "wall_s": wall, "bag": str(target / "run.mcap"), "nodes": names,
                      "simulator": stats}
     report_path.write_text(json.dumps(report, indent=2) + "\n")
-    replace_directory(staging, target)
+    commit_directory(staging, target, "run")
     if not args.quiet:
         print(format_report(report))
     rtf = stats.get("real_time_factor") if stats else None
@@ -479,14 +433,12 @@ def _wait(children, report_path, deadline, timeout):
 
 def format_report(report) -> str:
     """The comfort report as a text table in the layout of the paper's Tables 6-8."""
-    from crane_twin.report.render import format_number, index_table
+    from crane_twin.report.render import format_number, headline, index_table
     header, rows = index_table(report)
     table = [header] + rows
     widths = [max(len(str(r[i])) for r in table) for i in range(len(header))]
     lines = [f"Comfort indices ({report.get('standard')}, {format_number(report.get('duration_s'))} s at "
-             f"{format_number(report.get('sample_rate_hz'))} Hz): SV_RMS {format_number(report.get('sv_rms'))} m/s², "
-             f"SV_VDV {format_number(report.get('sv_vdv'))} m/s^1.75, T15 {format_number(report.get('t15'))} s, "
-             f"{report.get('comfort_class')}"]
+             f"{format_number(report.get('sample_rate_hz'))} Hz): {headline(report)}"]
     for i, row in enumerate(table):
         lines.append("  ".join(str(c).ljust(w) if j == 0 else str(c).rjust(w) for j, (c, w) in enumerate(zip(row, widths))))
         if i == 0:

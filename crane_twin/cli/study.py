@@ -13,16 +13,22 @@ results is kept unchanged and the cases' messages are printed).
 import fnmatch
 import sys
 import time
-from pathlib import Path
 
+from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.errors import ConfigError
-from crane_twin.outputs import check_target, output_errors, staged_directory
+from crane_twin.outputs import (
+    check_target,
+    commit_directory,
+    output_errors,
+    partial_folder,
+    staged_directory,
+)
 from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
-from crane_twin.cli.options import number
+from crane_twin.stop import mark_reported, signal_label
 
 
 def add_arguments(parser):
-    parser.add_argument("--out", required=True, type=Path, help="study directory (created)")
+    add_out_arguments(parser, "study folder")
     # --case too: argparse would otherwise refuse it as an ambiguous prefix of
     # --cases and --case-reports, instead of checking the name.
     parser.add_argument("--cases", "--case", dest="cases", action="append", default=[], metavar="NAMES",
@@ -75,8 +81,8 @@ def select_cases(patterns):
 
 def run(args):
     from crane_twin.study.executor import make_executor
-    from crane_twin.study.progress import Progress
     from crane_twin.study.inprocess import config_argument, run_case_in_process
+    from crane_twin.study.progress import Progress
     from crane_twin.study.runner import CaseOutcome, CaseTask, run_case
     from crane_twin.study.summary import write_study
 
@@ -85,33 +91,37 @@ def run(args):
         raise ConfigError("give either --jobs (local processes) or --dask ADDRESS, not both")
     if args.in_process:
         _check_in_process(args, config_argument(args.run_arg, strict=True))
-    out = check_target(args.out)
+    out = check_target(args.out, "study", args.overwrite)
     had_results = out.is_dir() and any(out.iterdir())
     worker = run_case_in_process if args.in_process else run_case
     # The cases run into a staging folder beside --out, which replaces it
     # once the study report is written: an interrupted or wholly failed
     # study leaves the old --out as it was.
-    with staged_directory(out) as stage, output_errors(out):
+    with staged_directory(out, "study", args.overwrite) as stage, output_errors(out):
         tasks = [CaseTask(case, str(stage), args.duration, args.domain_base, args.timeout, tuple(args.run_arg),
                           args.case_reports, args.check_convergence)
                  for case in cases]
         outcomes = {}
         start = time.monotonic()
-        with make_executor(args.jobs, args.dask) as executor:
-            progress = Progress(len(tasks))
-            progress.begin(f"study: {len(tasks)} case(s) on {executor!r}, output in {out}")
-            for task, outcome, error in executor.run(worker, tasks):
-                if error is not None:
-                    # run_case reports failing runs itself; this is a crash of the
-                    # worker (or of run_case), still only this case's failure.
-                    outcome = CaseOutcome(task.case, False, str(stage / task.case), 0.0,
-                                          message=f"worker error: {type(error).__name__}: {error}")
-                # Name the files where they will be, not in the staging folder.
-                outcome.directory = outcome.directory.replace(str(stage), str(out))
-                outcome.message = outcome.message.replace(str(stage), str(out))
-                outcomes[task.case] = outcome
-                progress.update(task.case, outcome.ok)
-            executor_name = repr(executor)
+        try:
+            with make_executor(args.jobs, args.dask) as executor:
+                progress = Progress(len(tasks))
+                progress.begin(f"study: {len(tasks)} case(s) on {executor!r}, output in {out}")
+                for task, outcome, error in executor.run(worker, tasks):
+                    if error is not None:
+                        # run_case reports failing runs itself; this is a crash of the
+                        # worker (or of run_case), still only this case's failure.
+                        outcome = CaseOutcome(task.case, False, str(stage / task.case), 0.0,
+                                              message=f"worker error: {type(error).__name__}: {error}")
+                    # Name the files where they will be, not in the staging folder.
+                    outcome.directory = outcome.directory.replace(str(stage), str(out))
+                    outcome.message = outcome.message.replace(str(stage), str(out))
+                    outcomes[task.case] = outcome
+                    progress.update(task.case, outcome.ok)
+                executor_name = repr(executor)
+        except KeyboardInterrupt as error:  # the executor has ended the cases under way
+            _keep_finished(stage, out, outcomes, error)
+            raise
         settings = {"executor": executor_name, "duration_s": args.duration, "cases": cases,
                     "wall_time_s": time.monotonic() - start, "in_process": bool(args.in_process),
                     "check_convergence": bool(args.check_convergence)}
@@ -131,6 +141,18 @@ def run(args):
     if len(study["failed"]) == len(cases):
         return FAILURE
     return PARTIAL if study["failed"] else SUCCESS
+
+
+def _keep_finished(stage, out, outcomes, error):
+    """After a stop signal: the cases' folders written so far (finished ones, and what an
+    interrupted ``crane-twin run`` kept) go to ``out`` if it was empty, else ``out.partial``."""
+    keep = partial_folder(out)
+    commit_directory(stage, keep, "study")
+    done = sorted(case for case, outcome in outcomes.items() if outcome.ok)
+    print(f"crane-twin study: interrupted ({signal_label(error)}); kept {len(done)} finished case(s)"
+          f"{': ' + ', '.join(done) if done else ''} and the interrupted ones' files in {keep}"
+          f"{f'; {out} (earlier results) is unchanged' if keep != out else ''}", file=sys.stderr)
+    mark_reported(error)
 
 
 def _check_in_process(args, config):

@@ -4,7 +4,9 @@ import os
 import sys
 from pathlib import Path
 
+from crane_twin.cli.options import add_out_arguments
 from crane_twin.cycle import RUN_DURATION_S
+from crane_twin.stop import mark_reported, signal_label
 
 EPILOG = """PATH: a numeric leaf of config/crane.yaml (seat.support_stiffness), one element
 (seat.support_stiffness[2]), a cycle key (cycle.slew_mid_velocity), or a case axis
@@ -31,7 +33,7 @@ def add_arguments(parser):
                         help="an axis of the study (repeat for more axes)")
     parser.add_argument("--cases", required=True, metavar="LIST",
                         help="load cases: names, 'all' or patterns, comma-separated (D1-F2-d20-F,D1-F?-d0-*)")
-    parser.add_argument("--out", required=True, type=Path, help="results folder (an existing one of a sweep is resumed)")
+    add_out_arguments(parser, "results folder", "resumed, rows done not run again (a sweep or optimize results.json)")
     parser.add_argument("--design", default="grid", help="grid (every combination, default) or lhs (Latin hypercube)")
     parser.add_argument("--samples", default=None, help="points of --design lhs")
     parser.add_argument("--seed", default="0", help="seed of --design lhs (default 0)")
@@ -43,11 +45,26 @@ def add_arguments(parser):
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _to_run(todo: int, jobs: int, dask) -> str:
+    """The banner's end: how many runs are left and where they run."""
+    if todo == 0:
+        return "nothing to run"
+    if dask:
+        return f"{todo} to run on Dask {dask}"
+    workers = min(jobs, todo)
+    return f"{todo} to run on " + ("this process" if jobs <= 1 else f"{workers} process{'es' if workers > 1 else ''}")
+
+
 def run(args) -> int:
     from crane_twin.design.designs import check_option
     from crane_twin.design.report import check_objectives, write_sweep_report
     from crane_twin.design.store import ResultStore, check_results_folder
-    from crane_twin.design.sweep import parse_cases, plan_sweep, run_sweep, sweep_executor
+    from crane_twin.design.sweep import (
+        parse_cases,
+        plan_sweep,
+        run_sweep,
+        sweep_executor,
+    )
     from crane_twin.design.variants import parse_vary
     from crane_twin.model.parameters import load_parameters
 
@@ -61,16 +78,15 @@ def run(args) -> int:
     params = load_parameters(args.config)
     plan = plan_sweep(params, axes, cases, design=args.design, samples=samples, seed=seed,
                       duration_s=args.duration, check_convergence=args.check_convergence)
-    out = check_results_folder(args.out, "a sweep")
+    out = check_results_folder(args.out, "sweep", args.overwrite)
     store = ResultStore(out)  # loads (and checks) an earlier run's results
 
     todo = len(store.missing(plan.keys, args.check_convergence))
     quiet = args.quiet
     if not quiet:
-        where = f"Dask {args.dask}" if args.dask else (f"{min(jobs, max(todo, 1))} processes" if jobs > 1 else "this process")
         print(f"crane-twin sweep: {len(plan.variants)} variants x {len(cases)} cases = {len(plan.tasks)} runs"
               f"{f' ({plan.duplicates} duplicates left out)' if plan.duplicates else ''}, "
-              f"{len(plan.tasks) - todo} already in {out}, {todo} to run on {where}", file=sys.stderr)
+              f"{len(plan.tasks) - todo} already in {out}, {_to_run(todo, jobs, args.dask)}", file=sys.stderr)
     executor = None  # connecting to a Dask scheduler can fail: before --out is created
     if args.dask or jobs > 1:
         executor = sweep_executor(min(jobs, max(todo, 1)), args.dask)
@@ -89,13 +105,16 @@ def run(args) -> int:
 
     try:
         counts = run_sweep(plan, store, executor, on_row)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
+        if executor is not None:
+            executor.close(cancel=True)
         if bar is not None:
             bar.close()
         store.write()
         write_sweep_report(out, plan, store, "interrupted: the rows finished so far", objectives, plots=False)
-        print(f"crane-twin sweep: interrupted; {out / 'results.csv'} holds the {len(store)} rows finished; "
-              f"the same command resumes", file=sys.stderr)
+        print(f"crane-twin sweep: interrupted ({signal_label(error)}); kept {out / 'results.csv'} with the "
+              f"{len(store)} rows finished; the same command resumes", file=sys.stderr)
+        mark_reported(error)
         raise
     finally:
         if executor is not None:
