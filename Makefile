@@ -14,11 +14,12 @@ export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 
 venv: $(STAMP)
 
-$(STAMP): setup.py setup.cfg package.xml
+$(STAMP): setup.py setup.cfg pyproject.toml package.xml $(wildcard crane_twin/model/core/*)
+	@command -v $(CXX) >/dev/null 2>&1 || { echo "make venv: no C++ compiler '$(CXX)' for the model core (crane_twin/model/core): install g++ (Debian: apt-get install g++) or set CXX"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
+	@echo "installing the dependencies and compiling the C++ model core (about 1-2 min with pip's cache) ..."
 	$(BIN)/python -m pip install --quiet -e '.[ros,view,test,dask,optimize]'
-	$(BIN)/python -m crane_twin.model.precompile   # numba's compile now, not silently in the first run
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -1,14 +1,58 @@
-"""ament_python package that is also pip-installable without a ROS install."""
+"""ament_python package that is also pip-installable without a ROS install.
+
+The model core (crane_twin/model/core/*.hpp, bound by pybind11) is compiled by setuptools' build_ext:
+``pip install -e .`` (the Makefile's venv step), ``pip install .`` and colcon's ``setup.py`` build all
+build it. Without a C++ compiler or pybind11 the build stops with one line naming what is missing.
+"""
+import hashlib
 import re
+import shutil
+import sys
 from glob import glob
 from pathlib import Path
 
 from setuptools import find_packages, setup
 
+try:
+    from pybind11.setup_helpers import Pybind11Extension, build_ext
+except ImportError:
+    sys.exit("crane_twin: building the model core needs pybind11 (pip install 'pybind11>=2.12'; "
+             "Debian/ROS: apt-get install pybind11-dev python3-pybind11)")
+
 PACKAGE = "crane_twin"
 HERE = Path(__file__).parent
 # One version, read from package.xml, so setup.py never drifts from it.
 VERSION = re.search(r"<version>([^<]+)</version>", (HERE / "package.xml").read_text()).group(1)
+
+CORE = HERE / "crane_twin" / "model" / "core"
+CORE_SOURCES = sorted(CORE.glob("*.[ch]pp"))
+# No fused multiply-adds (the setpoints and the decimator's filter are bit for bit numpy's and scipy's
+# arithmetic; the dynamics keep the order of operations of crane_twin.model.reference's checks);
+# -fno-math-errno only lets sqrt be one instruction, it changes no value.
+CORE_FLAGS = ["-O3", "-ffp-contract=off", "-fno-math-errno"]
+# What the compiled core is built from, for cache keys of its results (the static equilibrium).
+BUILD_ID = hashlib.sha256(b"\0".join([p.read_bytes() for p in CORE_SOURCES] + [" ".join(CORE_FLAGS).encode()]))
+CORE_EXTENSION = Pybind11Extension(
+    "crane_twin.model._core",
+    [str((CORE / "bindings.cpp").relative_to(HERE))],
+    include_dirs=[str(CORE.relative_to(HERE))],
+    depends=[str(p.relative_to(HERE)) for p in CORE_SOURCES],
+    cxx_std=17,
+    extra_compile_args=CORE_FLAGS,
+    define_macros=[("CRANE_CORE_BUILD_ID", f'"{BUILD_ID.hexdigest()[:16]}"')],
+)
+
+
+class BuildCore(build_ext):
+    """build_ext that names a missing compiler in one line instead of a compiler traceback."""
+
+    def build_extensions(self):
+        compiler = getattr(self.compiler, "compiler_cxx", None) or ["c++"]
+        if shutil.which(compiler[0]) is None:
+            sys.exit(f"crane_twin: no C++17 compiler ({compiler[0]!r} not found) to build the model core; "
+                     "install one (Debian: apt-get install g++)")
+        super().build_extensions()
+
 
 NODES = {
     "simulator": "crane_twin.nodes.simulator:main",
@@ -23,7 +67,9 @@ setup(
     name=PACKAGE,
     version=VERSION,
     packages=find_packages(exclude=["test", "test.*"]),
-    package_data={PACKAGE: ["py.typed"]},
+    ext_modules=[CORE_EXTENSION],
+    cmdclass={"build_ext": BuildCore},
+    package_data={PACKAGE: ["py.typed", "model/antialias_designs.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -39,10 +85,6 @@ setup(
         "mcap>=1.6",
         "zstandard",  # MCAP chunk compression, imported by crane_twin.bag
         "lz4",
-        "numba>=0.59",
-        # numba.pycc links the ahead-of-time kernels through setuptools' distutils
-        # (crane_twin.model.aot); Python >= 3.12 venvs no longer bring setuptools.
-        "setuptools>=64",
         "matplotlib>=3.8",
         "tqdm>=4.60",  # crane-twin sweep's progress bar with the time left
     ],
@@ -62,7 +104,7 @@ setup(
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
         "optimize": ["optuna>=5.0"],  # crane-twin optimize (TPE with Trial.set_constraint, new in 5.0)
     },
-    zip_safe=True,
+    zip_safe=False,
     maintainer="crane_twin developers",
     description="Forest crane digital twin and ISO 2631-1 / BS 6841 comfort evaluation",
     license="Apache-2.0",

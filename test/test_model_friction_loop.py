@@ -1,8 +1,10 @@
 """The friction / joint-reaction algebraic loop converges (fixed-point iteration)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from crane_twin.model import _kernel as K
+from crane_twin.model import kernels as K
 from crane_twin.model import Simulator, load_parameters
 
 
@@ -24,16 +26,16 @@ def sliding(request):
 
 
 def solve(sim, qd, tol, maxit, z0=None):
-    a = sim.arrays
-    misc = a.misc.copy()
+    misc = sim.arrays.misc.copy()
     misc[2], misc[3] = tol, maxit
+    model = replace(sim.arrays, misc=misc).model()
     qdr = np.zeros(7)
     qdr[[0, 1, 2, 3, 6]] = sim.hold_positions()
     qdd = np.empty(19)
-    work = K.make_work()
+    data = K.Data()
     z0 = np.zeros(7) if z0 is None else z0
-    assert K.dynamics(sim.q, qd, z0, 0.5e-4, qdr, np.zeros(7), *a.kernel_args(), misc, np.zeros(19), qdd, work)
-    return qdd, work[19].copy(), int(work[27][0]), work[18].copy()
+    assert K.dynamics(model, data, sim.q, qd, z0, 0.5e-4, qdr, np.zeros(7), np.zeros(19), qdd)
+    return qdd, data.friction, data.loop_iterations, data.normal_load
 
 
 def steady_bristles(sim, qd):

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from crane_twin.model import _kernel as K
+from crane_twin.model import kernels as K
 from crane_twin.model import Simulator, load_parameters
 from crane_twin.model.simulator import static_equilibrium
 
@@ -20,16 +20,15 @@ def held_state(params, case, telescope=None):
     a = sim.arrays
     qdr = np.zeros(7)
     qdr[[0, 1, 2, 3, 6]] = hold
-    qdd, work = np.empty(19), K.make_work()
-    assert K.dynamics(q, np.zeros(19), np.zeros(7), 0.0, qdr, np.zeros(7), *a.kernel_args(), a.misc, np.zeros(19), qdd,
-                      work)
+    qdd, data = np.empty(19), K.Data()
+    assert K.dynamics(a.model(), data, q, np.zeros(19), np.zeros(7), 0.0, qdr, np.zeros(7), np.zeros(19), qdd)
     assert np.abs(qdd).max() < 1e-6  # at rest: the reactions are the static ones
     # reactions on link 4 at the tip, in frame (c,4) axes (z = telescope axis, outward)
-    Rf, pf, Wr = work[0], work[1], work[17]
+    Rf, pf, Wr = data.R, data.p, data.reaction
     R4, p4 = Rf[4], pf[4]
     f_w = Wr[9, 3:6]
     m_w = Wr[9, 0:3] - np.cross(p4, f_w)
-    return q, R4.T @ f_w, R4.T @ m_w, work[18].copy(), np.linalg.norm(pf[4] - pf[3])
+    return q, R4.T @ f_w, R4.T @ m_w, data.normal_load, np.linalg.norm(pf[4] - pf[3])
 
 
 @pytest.mark.parametrize("telescope", [2.43, 3.2, 4.03])

@@ -111,12 +111,12 @@ def test_default_config_found_in_installed_share_dir(tmp_path, monkeypatch):
     assert load_parameters()["seat"]["mass"] == 105.0
 
 
-def test_loading_parameters_does_not_load_the_compiled_kernel():
-    """Nodes that only read parameters must not pay numba's start-up."""
+def test_loading_parameters_does_not_load_the_compiled_core():
+    """Nodes that only read parameters load neither the compiled core nor numba (which the product never uses)."""
     import subprocess
     import sys
 
     code = ("import sys; from crane_twin.model import load_parameters; load_parameters(); "
-            "print('numba' in sys.modules, 'crane_twin.model._kernel' in sys.modules)")
+            "print('numba' in sys.modules, 'crane_twin.model._core' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]

@@ -1,8 +1,10 @@
 """Fast recursive kernel against the paper's trace formulation (reference.py)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from crane_twin.model import _kernel as K
+from crane_twin.model import kernels as K
 from crane_twin.model import Simulator, load_parameters
 from crane_twin.model.reference import ReferenceModel, T_base, T_tilde
 
@@ -73,9 +75,9 @@ def test_reference_detects_a_wrong_inertia(sim, ref):
     q, qd = next(random_states(sim))
     bodies = sim.arrays.bodies.copy()
     bodies[3, 4] *= 1.001
-    work = K.make_work()
-    K._kinematics_and_bias(q, qd, bodies, sim.arrays.lengths, sim.arrays.bsup[:0], sim.arrays.ssup[:0], 9.81, work)
+    data = K.Data()
+    K.kinematics_and_bias(replace(sim.arrays, bodies=bodies).model(supports=False), data, q, qd)
     M_ref, _ = ref.mass_matrix_and_e(q, qd)
     M = np.zeros((19, 19))
-    M[:13, :13], M[13:, 13:] = work[11], work[12]
+    M[:13, :13], M[13:, 13:] = data.M_chain, data.M_seat
     assert rel(M, M_ref) > 1e-7

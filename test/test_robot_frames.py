@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from crane_twin.model import _kernel as K
+from crane_twin.model import kernels as K
 from crane_twin.model import load_parameters
 from crane_twin.model.arrays import build_arrays
 from crane_twin.model.reference import ReferenceModel

@@ -24,7 +24,7 @@ from rosbags.typesys import Stores, get_typestore
 from crane_twin.bag import open_bag
 from crane_twin.bag.decode import decode_string, decode_tf_message
 from crane_twin.bag.transforms import read_transforms
-from crane_twin.model import _kernel as K
+from crane_twin.model import kernels as K
 from crane_twin.model.arrays import build_arrays
 from crane_twin.model.parameters import load_parameters
 from crane_twin.model.simulator import simulate

@@ -43,7 +43,6 @@ from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import ConfigError, CraneTwinError
 from crane_twin.outputs import check_target, new_staging, replace_directory
 from crane_twin.cli.options import number
-from crane_twin.model.precompile import announce_compile
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
 NODES = ("simulator", "recorder", "comfort", "trajectory")
@@ -384,7 +383,6 @@ def _run_nodes(args, staging, target, keep, domain, how, signals):
         print(f"crane-twin run: {args.case}, {args.duration:g} s{' in real time' if args.real_time else ''}, "
               f"nodes {', '.join(names)}, ROS domain {domain} ({how}); writing beside {target}, moved "
               f"into place when complete", file=sys.stderr, flush=True)
-        announce_compile()  # else the simulator node compiles numba's kernel silently, into its log
         _wait(children, staging / "report.json", wall0 + timeout, timeout)
     finally:
         signals.stopping = True  # from here on a signal cannot cut the stop short

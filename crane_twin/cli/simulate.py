@@ -56,7 +56,6 @@ class _Progress:
 
 def run(args) -> int:
     from crane_twin.model.parameters import load_parameters
-    from crane_twin.model.precompile import announce_compile
     from crane_twin.model.simulator import simulate
 
     case = parse_case(args.case)
@@ -73,7 +72,6 @@ def run(args) -> int:
     check_inputs_outside(args.out, [args.config], "parameter file")
     if not args.quiet:
         print(f"crane-twin simulate: {case.name}, {args.duration:g} s at 10 kHz (parameters {params.source})", file=sys.stderr)
-        announce_compile()
     result = simulate(params, case, duration_s=args.duration, accel_decimation=args.accel_decimation,
                       joint_decimation=args.joint_decimation, progress=None if args.quiet else _Progress())
     summary = result.summary()

@@ -25,7 +25,7 @@ __all__ = ["SweepPlan", "parse_cases", "plan_sweep", "run_sweep", "RunCounts", "
 
 #: Imported once by the forkserver that forks the local workers: a worker
 #: then starts with them loaded (1.9 s of CPU per worker here, imports of
-#: numpy, scipy, numba and the model) and only loads the compiled kernel.
+#: numpy, scipy and the model, its compiled core included).
 WORKER_MODULES = ["crane_twin.design.record", "crane_twin.model.simulator", "crane_twin.comfort"]
 
 

@@ -1,4 +1,19 @@
-"""Pack validated parameters and a load case into the fast kernel's arrays."""
+"""Pack validated parameters and a load case into the compiled core's tables.
+
+Layouts (what :class:`crane_twin.model.kernels.Model` reads; names in ``core/model.hpp``):
+
+bodies (9, 13)   mass, com (3, body frame), inertia about com (3x3, body frame);
+                 rows: base, links 1..7, seat
+lengths (4,)     l(c,1), l(c,2), l(c,5), l(c,6)
+bsup (8, 12)     base point (base frame), ground anchor (world), stiffness xyz, damping xyz
+ssup (4, 12)     seat point (seat frame), column point (column frame), stiffness xyz, damping xyz
+drv (7, 3)       driven flag, stiffness, damping per crane joint
+fric (7, 13)     enabled, sigma0, sigma1, sigma2, mu_k, mu_s, v_S, radius, axial factor, span,
+                 pre-sliding stiffness cap (coefficient reading), and for the telescope
+                 (row 3) the front pad's distance from the jib pivot and the telescope length
+pts (4, 4)       carrier (0 column, 1 seat), point (3, carrier frame)
+misc (4,)        g, reading (0 coefficient, 1 force), loop tolerance, max loop iterations
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
@@ -6,6 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from crane_twin.cases import parse_case
+from crane_twin.model import kernels
 
 __all__ = ["ModelArrays", "build_arrays", "link7_inertia", "LINK_NAMES", "POINT_CARRIER"]
 
@@ -21,7 +37,7 @@ LOOP_MAXIT = 20
 
 @dataclass(frozen=True)
 class ModelArrays:
-    """The numeric model of one load case (layouts in ``crane_twin.model._kernel``)."""
+    """The numeric model of one load case (layouts in the module docstring)."""
 
     bodies: np.ndarray
     lengths: np.ndarray
@@ -33,8 +49,10 @@ class ModelArrays:
     misc: np.ndarray
     base_height: float
 
-    def kernel_args(self):
-        return (self.bodies, self.lengths, self.bsup, self.ssup, self.drv, self.fric)
+    def model(self, supports=True) -> kernels.Model:
+        """The compiled core's Model of these arrays; without ``supports``, no base or seat spring-dampers."""
+        bsup, ssup = (self.bsup, self.ssup) if supports else (self.bsup[:0], self.ssup[:0])
+        return kernels.Model(self.bodies, self.lengths, bsup, ssup, self.drv, self.fric, self.pts, self.misc)
 
     def variant(self, *, friction=True, damping=True):
         """Copy with friction and/or all damping (supports, seat, drives) switched off."""

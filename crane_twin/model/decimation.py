@@ -11,11 +11,17 @@ state at the first input sample, so a signal that starts constant (the
 equilibrium start) has no start-up transient.
 
 The designs (sections and the unit steady state) come from scipy.signal,
-whose import costs about a second; they are kept in the per-user cache
-(:mod:`crane_twin.model.diskcache`, keyed by the scipy version and the
-design), so a process that finds them there does not import it.
+whose import costs about a second of a fresh process. Those of the factors
+a run uses (10 and 100, and 20 and 200 at half the step, the convergence
+check's) ship with the package (``antialias_designs.json``, written by
+:func:`write_shipped_designs`; a test checks that they are scipy's, bit for
+bit); others are kept in the per-user cache (:mod:`crane_twin.model.diskcache`,
+keyed by the scipy version and the design).
 """
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import numpy as np
 
@@ -26,6 +32,9 @@ __all__ = ["Decimator", "antialias_sos"]
 ORDER = 8
 STOPBAND_DB = 80.0
 _DESIGNS = {}  # factor -> (sos, zi) of this process
+#: The designs shipped with the package, and the factors they are for.
+SHIPPED = Path(__file__).with_name("antialias_designs.json")
+SHIPPED_FACTORS = (10, 100, 20, 200)
 
 
 def _design_key(factor: int) -> str:
@@ -33,28 +42,48 @@ def _design_key(factor: int) -> str:
     return diskcache.content_key("antialias", diskcache.version_stamp("scipy"), ORDER, STOPBAND_DB, int(factor))
 
 
+def _shipped(factor: int):
+    """(sos, zi) of ``factor`` from :data:`SHIPPED`, or None (another factor or design, or no file)."""
+    try:
+        data = json.loads(SHIPPED.read_text())
+        entry = data["designs"][str(factor)]
+        if (data["order"], data["stopband_db"]) != (ORDER, STOPBAND_DB):
+            return None
+        return np.array(entry["sos"], dtype=float), np.array(entry["zi"], dtype=float)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _scipy_design(factor: int):
+    """(sos, zi) designed by scipy.signal now."""
+    from scipy import signal  # ~1 s: only for a factor the package does not ship
+
+    sos = signal.cheby2(ORDER, STOPBAND_DB, 1.0 / factor, btype="low", output="sos")
+    return sos, signal.sosfilt_zi(sos)
+
+
 def _design(factor: int):
     """(sos (sections, 6), zi (sections, 2)): the filter of :func:`antialias_sos` and its unit steady state."""
     if factor in _DESIGNS:
         return _DESIGNS[factor]
-    key = _design_key(factor)
-    cached = diskcache.load(key)
-    if cached is not None and cached.ndim == 2 and cached.shape[1] == 8:
-        sos, zi = np.ascontiguousarray(cached[:, :6]), np.ascontiguousarray(cached[:, 6:])
-    else:
-        from scipy import signal
+    design = _shipped(factor)
+    if design is None:
+        key = _design_key(factor)
+        cached = diskcache.load(key)
+        if cached is not None and cached.ndim == 2 and cached.shape[1] == 8:
+            design = np.ascontiguousarray(cached[:, :6]), np.ascontiguousarray(cached[:, 6:])
+        else:
+            design = _scipy_design(factor)
+            diskcache.store(key, np.concatenate(design, axis=1))
+    _DESIGNS[factor] = design
+    return design
 
-        sos = signal.cheby2(ORDER, STOPBAND_DB, 1.0 / factor, btype="low", output="sos")
-        zi = signal.sosfilt_zi(sos)
-        diskcache.store(key, np.concatenate([sos, zi], axis=1))
-    _DESIGNS[factor] = (sos, zi)
-    return sos, zi
 
-
-def design_entries(factors=(10, 100, 20, 200)) -> dict:
-    """``{cache key: entry}`` of the designs of ``factors`` (default: a run's two decimators, and
-    theirs at half the step, the convergence check's), for :func:`diskcache.seed_package`."""
-    return {_design_key(f): np.concatenate(_design(f), axis=1) for f in factors}
+def write_shipped_designs(path=SHIPPED, factors=SHIPPED_FACTORS):
+    """Write scipy's designs of ``factors`` as :data:`SHIPPED` reads them (floats as their exact repr)."""
+    designs = {str(f): {"sos": sos.tolist(), "zi": zi.tolist()} for f in factors for sos, zi in [_scipy_design(f)]}
+    text = json.dumps({"order": ORDER, "stopband_db": STOPBAND_DB, "designs": designs}, indent=1)
+    Path(path).write_text(text + "\n")  # a developer's step on a file git keeps: no staging needed
 
 
 def antialias_sos(factor: int):

@@ -13,6 +13,7 @@ import functools
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -36,7 +37,7 @@ COORDINATE_NAMES = (
 )
 DT_NS = 100_000
 DT = DT_NS * 1e-9
-_STATE = 90  # q 19, qd 19, z 7, cached qdd 19, loop guess 19, normal loads 7
+_STATE = K.STATE_SIZE  # q 19, qd 19, z 7, cached qdd 19, loop guess 19, normal loads 7
 
 
 def check_step(step_ns, *periods_ns):
@@ -141,10 +142,9 @@ def _initial_guess(arrays, hold):
     return q
 
 
-def _accelerations(arrays, q, qdr7, work):
+def _accelerations(model, q, qdr7, data):
     qdd = np.empty(19)
-    ok = K.dynamics(q, np.zeros(19), np.zeros(7), 0.0, qdr7, np.zeros(7), *arrays.kernel_args(), arrays.misc,
-                    np.zeros(19), qdd, work)
+    ok = K.dynamics(model, data, q, np.zeros(19), np.zeros(7), 0.0, qdr7, np.zeros(7), np.zeros(19), qdd)
     if not ok:
         raise SimulationDiverged("mass matrix not positive definite while searching the static equilibrium")
     return qdd
@@ -161,11 +161,11 @@ def static_equilibrium(arrays, hold, tol=1e-11, max_iter=60):
     -------
     q : (19,) and the max |q̈| reached [m/s² | rad/s²].
     """
-    work = K.make_work()
+    model, data = arrays.model(), K.Data()
     qdr7 = np.zeros(7)
     qdr7[list(DRIVEN_JOINTS)] = hold
     q = _initial_guess(arrays, hold)
-    r = _accelerations(arrays, q, qdr7, work)
+    r = _accelerations(model, q, qdr7, data)
     for _ in range(max_iter):
         J = np.empty((19, 19))
         for k in range(19):
@@ -173,12 +173,12 @@ def static_equilibrium(arrays, hold, tol=1e-11, max_iter=60):
             qp, qm = q.copy(), q.copy()
             qp[k] += dq
             qm[k] -= dq
-            J[:, k] = (_accelerations(arrays, qp, qdr7, work) - _accelerations(arrays, qm, qdr7, work)) / (2 * dq)
+            J[:, k] = (_accelerations(model, qp, qdr7, data) - _accelerations(model, qm, qdr7, data)) / (2 * dq)
         step = np.linalg.solve(J, -r)
         # Limit the step so Newton cannot jump to the inverted hanging branch.
         step *= min(1.0, 0.05 / np.abs(step).max())
         q = q + step
-        r = _accelerations(arrays, q, qdr7, work)
+        r = _accelerations(model, q, qdr7, data)
         if np.abs(r).max() < tol and np.abs(step).max() < 1e-12:
             break
     return q, float(np.abs(r).max())
@@ -186,17 +186,15 @@ def static_equilibrium(arrays, hold, tol=1e-11, max_iter=60):
 
 @functools.lru_cache(maxsize=1)
 def _code_fingerprint():
-    """What the equilibrium's bits depend on besides its inputs: the kernels' machine code and
-    source with numpy's version (:func:`kernels.identity`), and this module's source."""
-    from pathlib import Path
-
-    return (K.identity(), Path(__file__).read_bytes())
+    """What the equilibrium's bits depend on besides its inputs: the compiled core's sources and
+    flags (:data:`kernels.BUILD_ID`), numpy's version (the Newton step's solve) and this module's source."""
+    return (K.BUILD_ID, np.__version__, Path(__file__).read_bytes())
 
 
 def cached_static_equilibrium(arrays, hold):
     """:func:`static_equilibrium`, kept in the per-user cache by a content hash of
     every model array, the hold positions and the code (bit for bit the same q;
-    a fresh process also skips loading the two kernels the Newton solve uses).
+    a fresh process also skips the Newton solve's ~1500 evaluations).
 
     Returns
     -------
@@ -244,7 +242,9 @@ class Simulator:
         self.arrays = build_arrays(params, self.case).variant(friction=friction, damping=damping)
         self.trajectory = operating_cycle(self.case, params)
         self._hold = self.trajectory.positions[0].copy()
-        self._work = K.make_work()
+        self._model = self.arrays.model()
+        self._model_without_supports = self.arrays.model(supports=False)
+        self._data = K.Data()
         self.time_ns = 0
         self.stats = np.zeros(4)  # max loop iterations, max loop relative change, evaluations, total loop iterations
         q0, residual = cached_static_equilibrium(self.arrays, self._hold)
@@ -290,10 +290,10 @@ class Simulator:
     def mass_matrix(self, q=None):
         """Mass matrix M(q) (19 x 19) [kg | kg·m | kg·m²]; default the current q."""
         q = self.q if q is None else np.asarray(q, float)
-        K._kinematics_and_bias(q, np.zeros(19), *self.arrays.kernel_args()[:4], self.arrays.misc[0], self._work)
+        K.kinematics_and_bias(self._model, self._data, q, np.zeros(19))
         M = np.zeros((19, 19))
-        M[:13, :13] = self._work[11]
-        M[13:, 13:] = self._work[12]
+        M[:13, :13] = self._data.M_chain
+        M[13:, 13:] = self._data.M_seat
         return M
 
     def bias(self, q=None, qd=None, springs=True):
@@ -301,11 +301,8 @@ class Simulator:
         gravity terms [N | N·m]; with ``springs`` the support spring-damper forces s are included."""
         q = self.q if q is None else np.asarray(q, float)
         qd = self.qd if qd is None else np.asarray(qd, float)
-        bsup, ssup = self.arrays.bsup, self.arrays.ssup
-        if not springs:
-            bsup, ssup = bsup[:0], ssup[:0]
-        K._kinematics_and_bias(q, qd, self.arrays.bodies, self.arrays.lengths, bsup, ssup, self.arrays.misc[0], self._work)
-        return -self._work[15].copy()
+        K.kinematics_and_bias(self._model if springs else self._model_without_supports, self._data, q, qd)
+        return -self._data.bias
 
     def energy(self, q=None, qd=None, drive_pos=None):
         """Total mechanical energy [J]: kinetic + gravity + support and drive spring potentials.
@@ -315,8 +312,7 @@ class Simulator:
         q = self.q if q is None else np.asarray(q, float)
         qd = self.qd if qd is None else np.asarray(qd, float)
         drive_pos = self._hold if drive_pos is None else drive_pos
-        a = self.arrays
-        return float(K.energy(q, qd, self._qdr7(drive_pos), a.bodies, a.lengths, a.bsup, a.ssup, a.drv, a.misc[0], self._work))
+        return float(K.energy(self._model, self._data, q, qd, self._qdr7(drive_pos)))
 
     def support_forces(self, q=None, qd=None):
         """Forces of the supports at the state (default current) [N], world axes.
@@ -332,8 +328,8 @@ class Simulator:
         q = self.q if q is None else np.asarray(q, float)
         qd = self.qd if qd is None else np.asarray(qd, float)
         a = self.arrays
-        K._kinematics_and_bias(q, qd, a.bodies, a.lengths, a.bsup[:0], a.ssup[:0], a.misc[0], self._work)
-        Rf, pf, Vc, Vs = (self._work[k].copy() for k in (0, 1, 4, 5))
+        K.kinematics_and_bias(self._model_without_supports, self._data, q, qd)
+        Rf, pf, Vc, Vs = self._data.R, self._data.p, self._data.Vc, self._data.Vs
         base = np.empty((8, 3))
         for i, row in enumerate(a.bsup):
             P = pf[0] + Rf[0] @ row[0:3]
@@ -358,8 +354,7 @@ class Simulator:
     def _ensure_cache(self, pos0, vel0):
         key = (pos0.tobytes(), vel0.tobytes())
         if self._cache_input != key:
-            a = self.arrays
-            if not K.evaluate_state(self._state, pos0, vel0, *a.kernel_args(), a.misc, self._work):
+            if not K.evaluate_state(self._model, self._data, self._state, pos0, vel0):
                 raise SimulationDiverged(f"mass matrix lost positive definiteness at t = {self.time_ns * 1e-9:.4f} s")
             self._cache_input = key
 
@@ -426,9 +421,8 @@ class Simulator:
                 o_mu=np.empty((n, 7)), o_rf=np.empty((n, 7, 3)), o_rm=np.empty((n, 7, 3)), o_acc=np.empty((n, 4, 3)),
                 o_angvel=np.empty((n, 4, 3)), o_quat=np.empty((n, 4, 4)),
             )
-        a = self.arrays
-        status = K.advance_block(self._state, dpos, dvel, self.step_ns * 1e-9, *a.kernel_args(), a.pts, a.misc,
-                                 self._work, *out.values(), self.stats)
+        status = K.advance_block(self._model, self._data, self._state, dpos, dvel, self.step_ns * 1e-9,
+                                 *out.values(), self.stats)
         end_ns = self.time_ns + self.step_ns * n
         if status != 0:
             self._cache_input = None

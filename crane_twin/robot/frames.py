@@ -27,7 +27,7 @@ Fixed edges belong on ``/tf_static``, moving ones on ``/tf``. The URDF
 (:mod:`crane_twin.robot.urdf`) is written from the same edge table, so
 ``robot_state_publisher`` fed with ``/crane/joint_states`` gives these frames.
 A test checks the composed world frames against the kernel's
-(``crane_twin.model._kernel.frames``) and the paper's printed matrices.
+(``frames`` of ``crane_twin/model/core/kinematics.hpp``) and the paper's printed matrices.
 """
 from __future__ import annotations
 
