@@ -98,9 +98,10 @@ setup(
         # crane-twin run/replay --view: the Foxglove WebSocket server.
         "view": ["foxglove-sdk>=0.30"],
         # pin (Pinocchio) and yourdfpy check the URDF and the dynamics independently (test/test_robot_*.py);
-        # websockets + foxglove-sdk: the Foxglove WebSocket client test (test/test_viz.py)
+        # websockets + foxglove-sdk: the Foxglove WebSocket client test (test/test_viz.py);
+        # cmeel-eigen: Eigen's headers, for the Pinocchio C++ comparison of benchmarks/bench_model.py
         "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56",
-                 "websockets>=12", "foxglove-sdk>=0.30", "hypothesis>=6.100"],
+                 "websockets>=12", "foxglove-sdk>=0.30", "hypothesis>=6.100", "cmeel-eigen>=3.4"],
         "dask": ["dask>=2024.1", "distributed>=2024.1"],
         "optimize": ["optuna>=5.0"],  # crane-twin optimize (TPE with Trial.set_constraint, new in 5.0)
     },

@@ -1,89 +1,163 @@
-"""Real-time factor of the crane model: fast kernel vs. the paper-form reference.
+"""Time per RK4 step of the crane model: this tree's compiled core, an earlier checkout, Pinocchio's C++.
 
-Prints, for the full 13 s cycle of D1-F2-d20-F at 10 kHz on one core:
-- first-run compile time of the numba kernel (fresh cache, in a subprocess),
-- the fast model's real-time factor (simulated s per wall s; setup and
-  equilibrium search excluded, decimation included) with the ahead-of-time
-  kernels (crane_twin.model.kernels) and, as this run's baseline, with the
-  same code through numba's JIT, and the same per CPU
-  second of this process (the machine is shared: CPU time does not count the
-  time other processes hold the core),
-- the paper-form reference's real-time factor, measured on a short stretch
-  and extrapolated (RK4 with the trace-form M, e and the support forces s;
-  the reference does not include LuGre friction, which would only make it
-  slower).
+Prints, from one run, CPU microseconds per 10 kHz RK4 step of D1-F2-d20-F
+over its 13 s operating cycle (friction, joint reactions and every output
+included, as ``Simulator.advance`` computes them; setpoints sampled before
+the clock starts):
 
-Run: .venv/bin/python benchmarks/bench_model.py [--reference-steps N]
+- ``this tree``: the C++ core (crane_twin/model/core) of this checkout;
+- ``base``: the same with ``--base DIR``, a checkout of an earlier commit run
+  with its own PYTHONPATH (issue 16 compares with 55fcf1b, numba's JIT there);
+- ``pinocchio``: where the ``pin`` wheel's C++ headers (cmeel layout, with
+  ``cmeel-eigen``) and a compiler are present, a small C++ program
+  (``benchmarks/pinocchio_rk4.cpp`` and a header this script generates with
+  the chain Pinocchio builds from our URDF, 19 joints) that runs RK4 on
+  Pinocchio 4.1's ABA, no friction, from the same equilibrium. It is built
+  once, with the core's optimisation flags, and cached under
+  ``$CRANE_TWIN_CACHE_DIR`` (default ``~/.cache/crane_twin``) ``/bench``.
+
+Each is a fresh process per round, rounds alternate, the best round counts
+(the host is shared: the best is the least disturbed). Also printed: the
+paper-form reference's time per step (``crane_twin.model.reference``, numpy,
+a few steps, extrapolated).
+
+Run: python benchmarks/bench_model.py [--rounds 3] [--base /work/wt/core-base]
 """
 import argparse
+import hashlib
+import json
 import os
+import shutil
 import subprocess
 import sys
-import tempfile
+import sysconfig
 import time
+from pathlib import Path
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("MKL_NUM_THREADS", "1")
+import numpy as np
 
-import numpy as np  # noqa: E402
-
+ROOT = Path(__file__).resolve().parents[1]
 CASE = "D1-F2-d20-F"
 CYCLE_S = 13.0
-
-_COMPILE_SNIPPET = """
-import time
-t0 = time.perf_counter()
+BLOCK = 2000
+#: What a tree runs: advance the whole cycle in blocks; prints CPU us per step and the loop statistics.
+TREE = r"""
+import json, sys, time
 import numpy as np
 from crane_twin.model import Simulator, load_parameters
-sim = Simulator(load_parameters(), "D1-F2-d20-F")
-pos = np.tile(sim.hold_positions(), (3, 1))
-sim.advance(pos, np.zeros_like(pos))
-print(time.perf_counter() - t0)
+sim = Simulator(load_parameters(), sys.argv[1])
+n_total, block = int(sys.argv[2]), int(sys.argv[3])
+interp = sim.trajectory.interpolator()
+half = sim.DT_NS // 2
+samples = []
+for start in range(0, n_total, block):
+    t = (2 * start + np.arange(2 * block + 1, dtype=np.int64)) * half
+    samples.append(interp.sample(t))
+sim.advance(*(np.ascontiguousarray(a[:3]) for a in samples[0]))  # first call outside the clock
+sim = Simulator(load_parameters(), sys.argv[1])
+cpu = time.process_time()
+for pos, vel in samples:
+    sim.advance(pos, vel)
+cpu = time.process_time() - cpu
+print(json.dumps({"us_per_step": cpu / n_total * 1e6, "evaluations": sim.stats[2],
+                  "loop_passes": sim.stats[3] / max(sim.stats[2], 1), "q_end": sim.q.tolist()}))
 """
 
 
-def compile_time():
-    """Wall time of import + first Simulator + first step with an empty numba cache [s]."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache, CRANE_TWIN_KERNELS="jit")
-        out = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env, check=True,
-                             capture_output=True, text=True)
-    return float(out.stdout.strip().splitlines()[-1])
+def tree_step_us(tree: Path, steps: int):
+    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, "-c", TREE, CASE, str(steps), str(BLOCK)], env=env, capture_output=True,
+                         text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"{tree}: {out.stderr[-1500:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def fast_rtf(backend="aot"):
-    """Real-time factor and stats of the 13 s cycle, kernels ahead of time (the default) or through the JIT."""
-    import contextlib
+# ---------------------------------------------------------------- Pinocchio
+def _cmeel_prefix():
+    for entry in sys.path:
+        prefix = Path(entry) / "cmeel.prefix"
+        if (prefix / "include" / "pinocchio").is_dir():
+            return prefix
+    return None
 
-    from crane_twin.model import kernels, load_parameters, simulate
+
+def _chain_header():
+    """C++ that builds the chain Pinocchio's URDF parser makes of ours, and the equilibrium configuration."""
+    import pinocchio as pin
+
+    from crane_twin.model import Simulator, load_parameters
+    from crane_twin.robot import frames as F
+    from crane_twin.robot.urdf import urdf_xml
 
     params = load_parameters()
-    with kernels.forced_jit() if backend == "jit" else contextlib.nullcontext():
-        if kernels.backend() != backend:
-            return None, None
-        simulate(params, CASE, duration_s=0.01)  # load the compiled kernel
-        result = simulate(params, CASE, duration_s=CYCLE_S)
-    return CYCLE_S / result.stats["wall_s"], result.stats
+    model = pin.buildModelFromXML(urdf_xml(params, CASE))
+    sim = Simulator(params, CASE)
+    lines = ["// generated by benchmarks/bench_model.py from crane_twin's URDF: the chain and its equilibrium",
+             "inline void build_chain(pinocchio::Model& model) {"]
+    num = lambda a: ", ".join(repr(float(x)) for x in np.ravel(a))  # noqa: E731
+    for j in range(1, model.njoints):
+        M, I = model.jointPlacements[j], model.inertias[j]
+        lines += [f"  {{  // {model.names[j]}",
+                  f"    Eigen::Matrix3d R; R << {num(M.rotation)};",
+                  f"    Eigen::Vector3d p({num(M.translation)}), c({num(I.lever)});",
+                  f"    Eigen::Matrix3d I; I << {num(I.inertia)};",
+                  f"    auto j = model.addJoint({model.parents[j]}, pinocchio::{model.joints[j].shortname()}(), "
+                  f"pinocchio::SE3(R, p), \"{model.names[j]}\");",
+                  f"    model.appendBodyToJoint(j, pinocchio::Inertia({float(I.mass)!r}, c, I), pinocchio::SE3::Identity());",
+                  "  }"]
+    lines += [f"  model.gravity.linear(Eigen::Vector3d(0.0, 0.0, {-float(params['gravity'])!r}));", "}"]
+    q = np.zeros(model.nq)
+    for j in range(1, model.njoints):
+        joint, k = model.joints[j], F.COORDINATE_NAMES.index(model.names[j])
+        if joint.nq == 2:
+            q[joint.idx_q:joint.idx_q + 2] = np.cos(sim.q[k]), np.sin(sim.q[k])
+        else:
+            q[joint.idx_q] = sim.q[k]
+    lines += [f"constexpr double Q0[{model.nq}] = {{{num(q)}}};", ""]
+    return "\n".join(lines), pin.__version__
 
 
-def node_block_us(backend, blocks=100, rounds=5):
-    """Wall time per 40-step block of the simulator node's pipeline [us] (best of ``rounds``): the
-    kernels' per-call costs (argument checks, unboxing) weigh most in these short blocks."""
-    import contextlib
-    import timeit
+def pinocchio_program():
+    """Path of the built Pinocchio RK4 program, or (None, why not)."""
+    prefix = _cmeel_prefix()
+    cxx = shutil.which(os.environ.get("CXX", "c++"))
+    if prefix is None or not (prefix / "include" / "eigen3").is_dir() or cxx is None:
+        return None, "needs the pin wheel's headers, cmeel-eigen and a C++ compiler"
+    header, version = _chain_header()
+    source = (ROOT / "benchmarks" / "pinocchio_rk4.cpp").read_text()
+    # the optimisation of the core (setup.py), and the definitions Pinocchio's CMake target exports
+    flags = ["-O3", "-DNDEBUG", "-std=c++17", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+             "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+             "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
+    key = hashlib.sha256("\0".join([header, source, version, cxx, *flags]).encode()).hexdigest()[:16]
+    cache = os.environ.get("CRANE_TWIN_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "crane_twin")
+    folder = Path(cache) / "bench" / f"pinocchio_rk4-{key}"
+    exe = folder / "pinocchio_rk4"
+    if exe.is_file():
+        return exe, f"Pinocchio {version}, cached build"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "chain.hpp").write_text(header)
+    (folder / "pinocchio_rk4.cpp").write_text(source)
+    print(f"  building the Pinocchio {version} RK4 program once (~1 min) ...", flush=True)
+    start = time.perf_counter()
+    cmd = [cxx, *flags, "-I", str(folder), "-I", str(prefix / "include"), "-I", str(prefix / "include" / "eigen3"),
+           str(folder / "pinocchio_rk4.cpp"), "-o", str(exe) + ".tmp", "-L", str(prefix / "lib"),
+           "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}"]
+    build = subprocess.run(cmd, capture_output=True, text=True)
+    if build.returncode != 0:
+        return None, f"the Pinocchio program did not build: {build.stderr[-800:]}"
+    os.replace(str(exe) + ".tmp", exe)
+    return exe, f"Pinocchio {version}, built in {time.perf_counter() - start:.0f} s"
 
-    from crane_twin.model import kernels, load_parameters
-    from crane_twin.nodes.pipeline import TwinStream
 
-    with kernels.forced_jit() if backend == "jit" else contextlib.nullcontext():
-        stream = TwinStream(load_parameters(), CASE)
-        stream.advance(40)
-        return min(timeit.repeat(lambda: stream.advance(40), number=blocks, repeat=rounds)) / blocks * 1e6
+def pinocchio_step_us(exe, steps):
+    out = subprocess.run([str(exe), str(steps)], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def reference_rtf(steps):
+# ---------------------------------------------------------------- reference
+def reference_step_ms(steps):
     from crane_twin.model import Simulator, load_parameters
     from crane_twin.model.reference import ReferenceModel
 
@@ -91,62 +165,60 @@ def reference_rtf(steps):
     ref = ReferenceModel(sim.arrays)
     interp = sim.trajectory.interpolator()
     h = 1e-4
-    # a stretch inside the slew (t = 4 s), where all coordinates move
-    t0 = 40_000 * 100_000
+    t0 = 40_000 * 100_000  # inside the slew (t = 4 s), where all coordinates move
     q, qd = sim.q, sim.qd
-    t_cpu = time.process_time()
+    cpu = time.process_time()
     for k in range(steps):
-        t = t0 + k * 100_000 + np.array([0, 50_000, 100_000], dtype=np.int64)
-        pos, vel = interp.sample(t)
+        pos, vel = interp.sample(t0 + k * 100_000 + np.array([0, 50_000, 100_000], dtype=np.int64))
         k1 = ref.accelerations(q, qd, pos[0], vel[0])
         k2 = ref.accelerations(q + h / 2 * qd, qd + h / 2 * k1, pos[1], vel[1])
         k3 = ref.accelerations(q + h / 2 * (qd + h / 2 * k1), qd + h / 2 * k2, pos[1], vel[1])
         k4 = ref.accelerations(q + h * (qd + h / 2 * k2), qd + h * k3, pos[2], vel[2])
         q = q + h / 6 * (qd + 2 * (qd + h / 2 * k1) + 2 * (qd + h / 2 * k2) + (qd + h * k3))
         qd = qd + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    cpu = time.process_time() - t_cpu
-    return steps * h / cpu, cpu / steps
+    return (time.process_time() - cpu) / steps * 1e3
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reference-steps", type=int, default=20, help="RK4 steps of the reference to time (default 20)")
-    parser.add_argument("--rounds", type=int, default=2, help="alternating rounds of JIT and ahead-of-time runs")
-    parser.add_argument("--no-compile", action="store_true", help="skip the fresh-cache compile measurement")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds (default 3)")
+    parser.add_argument("--base", type=Path, default=None, help="a checkout of an earlier commit to time beside")
+    parser.add_argument("--steps", type=int, default=int(round(CYCLE_S * 1e4)), help="RK4 steps per round")
+    parser.add_argument("--reference-steps", type=int, default=10)
     args = parser.parse_args()
-    print(f"crane model benchmark: {CASE}, {CYCLE_S:g} s cycle at 10 kHz, one core")
-    if not args.no_compile:
-        print(f"  first-run compile (fresh numba cache): {compile_time():8.1f} s")
-    steps = int(round(CYCLE_S * 1e4))
-    # Alternating rounds, best of each (the host's speed drifts within a run too).
-    runs = {"jit": [], "aot": []}
+    print(f"crane model benchmark: {CASE}, {args.steps} RK4 steps of 1e-4 s, one core, CPU time; "
+          f"{sysconfig.get_platform()}, {os.cpu_count()} CPUs")
+    exe, how = pinocchio_program()
+    print(f"  pinocchio: {how}")
+    trees = {"this tree": ROOT}
+    if args.base is not None:
+        trees["base"] = args.base.resolve()
+    best = {}
     for _ in range(args.rounds):
-        for backend in runs:
-            runs[backend].append(fast_rtf(backend))
-    best = {b: max(r, key=lambda x: -1 if x[0] is None else x[0]) for b, r in runs.items()}
-    jit_rtf, jit_stats = best["jit"]
-    rtf, stats = best["aot"]
-    if rtf is None:
-        print("  (no ahead-of-time kernels: python -m crane_twin.model.precompile builds them; JIT figures only)")
-        rtf, stats = jit_rtf, jit_stats
-    else:
-        print(f"  JIT kernel:      real-time factor {jit_rtf:8.2f} wall, {jit_stats['real_time_factor_cpu']:.2f} CPU   "
-              f"(the same code through numba's JIT, this run's baseline; best of {args.rounds})")
-    print(f"  fast kernel:     real-time factor {rtf:8.2f} wall, {stats['real_time_factor_cpu']:.2f} CPU   "
-          f"({stats['wall_s']:.2f} s wall, {stats['cpu_s']:.2f} s CPU, {stats['cpu_s'] / steps * 1e6:.1f} us CPU/step)")
-    if stats is not jit_stats:
-        print(f"  ahead of time / JIT (CPU): {stats['real_time_factor_cpu'] / jit_stats['real_time_factor_cpu']:.3f}x")
-        blocks = {"jit": [], "aot": []}
-        for _ in range(args.rounds):
-            for backend in blocks:
-                blocks[backend].append(node_block_us(backend))
-        jit_us, aot_us = min(blocks["jit"]), min(blocks["aot"])
-        print(f"  node's 40-step blocks: ahead of time {aot_us:.0f} us, JIT {jit_us:.0f} us per block "
-              f"(best of {args.rounds} alternating rounds), ratio {aot_us / jit_us:.3f}")
-    ref_rtf, per_step = reference_rtf(args.reference_steps)
-    print(f"  paper-form ref.: real-time factor {ref_rtf:8.5f} CPU  ({per_step * 1e3:.1f} ms CPU/step over {args.reference_steps} steps, "
-          f"extrapolated: {CYCLE_S / ref_rtf / 3600:.1f} h for the cycle; friction not included)")
-    print(f"  speed-up fast / reference (CPU): {stats['real_time_factor_cpu'] / ref_rtf:,.0f}x")
+        for name, tree in trees.items():
+            r = tree_step_us(tree, args.steps)
+            if name not in best or r["us_per_step"] < best[name]["us_per_step"]:
+                best[name] = r
+        if exe is not None:
+            r = pinocchio_step_us(exe, args.steps)
+            if "pinocchio" not in best or r["us_per_step"] < best["pinocchio"]["us_per_step"]:
+                best["pinocchio"] = r
+    for name, r in best.items():
+        extra = (f"  ({r['loop_passes']:.2f} friction-loop passes per evaluation)" if "loop_passes" in r
+                 else "  (ABA, RK4, no friction, no outputs)")
+        where = f" {trees[name]}" if name in trees else ""
+        print(f"  {name:10s} {r['us_per_step']:7.2f} us/step{extra}{where}")
+    ours = best["this tree"]["us_per_step"]
+    if "base" in best:
+        b = best["base"]
+        dq = np.abs(np.subtract(best["this tree"]["q_end"], b["q_end"])).max()
+        print(f"  this tree / base: {ours / b['us_per_step']:.3f}  (final q differs by {dq:.2g} after the cycle)")
+    if "pinocchio" in best:
+        ratio = ours / best["pinocchio"]["us_per_step"]
+        print(f"  this tree / pinocchio: {ratio:.3f}  (target <= {1 / 1.5:.3f}, i.e. 1.5x Pinocchio's speed: "
+              f"{'met' if ratio <= 1 / 1.5 else 'not met'})")
+    print(f"  paper-form reference (numpy): {reference_step_ms(args.reference_steps):.1f} ms CPU/step "
+          f"over {args.reference_steps} steps, friction not included")
     return 0
 
 

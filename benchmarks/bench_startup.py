@@ -3,37 +3,31 @@
 Every figure is a fresh interpreter, timed from the parent's spawn
 (``time.time()`` on both sides) and, inside the child, by phase:
 
-- ``imports``: ``crane_twin.cli.simulate`` and the model (numpy, numba);
+- ``imports``: ``crane_twin.cli.simulate`` and the model (numpy, the compiled core);
 - ``parameters``: ``load_parameters()`` (YAML, validation);
-- ``simulator``: ``Simulator(params, case)``: the first compiled kernel
-  (numba's own first-use set-up plus the cached machine code), the static
-  equilibrium (a Newton solve, or the per-user cache's entry);
-- ``first block``: one 1 ms block through ``simulate``'s pieces (setpoint
-  kernel, the RK4 kernel, the anti-alias designs and their kernel).
+- ``simulator``: ``Simulator(params, case)``: the static equilibrium (a Newton
+  solve of ~1500 evaluations, or the per-user cache's entry);
+- ``first block``: one 1 ms block through ``simulate``'s pieces (setpoints,
+  the RK4 block, the anti-alias decimators and their designs).
 
-Each phase is measured twice in the same run: with the ahead-of-time
-kernels (:mod:`crane_twin.model.kernels`, the default once the venv step
-built them) and, as the baseline, with ``CRANE_TWIN_KERNELS=jit`` (numba
-loading its on-disk cache, the product before them). Beside them, baselines
-of the same kind: ``python -c pass``, ``import numpy``, ``import numba``, and
-a process that loads one trivial cached ``@njit`` function (numba's floor),
-plus the whole ``crane-twin simulate --duration 0.01`` process.
+Three states of the start-up cache (:mod:`crane_twin.model.diskcache`):
+"warm" finds the equilibrium (a rerun); "new user" has an empty per-user
+cache (the first process of a new parameter file or case); "no cache" runs
+with ``CRANE_TWIN_CACHE_DIR=off``. The anti-alias designs of a run ship with
+the package, so no state imports scipy.signal.
 
-Four states of the start-up cache (:mod:`crane_twin.model.diskcache`):
-"warm" finds everything (a rerun); "new params" finds the anti-alias designs
-but not the equilibrium (the first process of a new parameter file or case:
-every variant of a design study); "new user" has an empty per-user cache and
-finds the designs beside the package (the venv step puts them there); "no
-cache" runs with ``CRANE_TWIN_CACHE_DIR=off`` (the designs need
-scipy.signal, ~0.8 s, and the equilibrium its Newton solve).
+The target (issue 16): the whole ``crane-twin simulate D1-F2-d20-F --duration
+0.01 --out DIR`` process <= 0.6 s and <= 4x a bare ``python -c "import numpy,
+yaml"``, both printed here from the same run. With ``--base DIR`` (a checkout
+of an earlier commit, run with its own PYTHONPATH) the same whole process of
+that checkout is timed beside it.
 
-    python benchmarks/bench_startup.py [--repeat 5]
+    python benchmarks/bench_startup.py [--repeat 5] [--base /work/wt/core-base]
 """
 import argparse
 import json
 import os
 import resource
-import shutil
 import statistics
 import subprocess
 import sys
@@ -41,9 +35,9 @@ import tempfile
 import time
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
 CHILD = r"""
 import json, sys, time
-t0, c0 = time.time(), time.process_time()
 marks = []
 def mark(name):
     marks.append((name, time.time(), time.process_time()))
@@ -63,13 +57,10 @@ block = sim.advance(pos, vel)
 Decimator(10, 24).process(np.concatenate([block.acceleration[l] for l in sim.locations] * 2, axis=1))
 Decimator(100, 99).process(np.zeros((10, 99)))
 mark("first block")
-from crane_twin.model import kernels
-print(json.dumps({"marks": marks, "scipy_signal": "scipy.signal" in sys.modules,
-                  "scipy": "scipy" in sys.modules, "backend": kernels.backend(), "numba": "numba" in sys.modules}))
+print(json.dumps({"marks": marks, "modules": [m for m in ("scipy", "scipy.signal", "numba") if m in sys.modules]}))
 """
-
-STATES = ("no cache", "new user", "new params", "warm")
-TRIVIAL = "from numba import njit\n@njit(cache=True)\ndef f(x):\n    return x + 1\n"
+STATES = ("no cache", "new user", "warm")
+SIMULATE = "import sys; from crane_twin.cli import main; sys.exit(main())"
 
 
 def _child_cpu():
@@ -77,19 +68,19 @@ def _child_cpu():
     return usage.ru_utime + usage.ru_stime
 
 
-def _spawn(argv, env, cwd=None):
-    """(start, end, stdout, cpu) of one child process [s]."""
+def _spawn(argv, env):
+    """(wall, stdout, cpu) of one child process [s]."""
     cpu0 = _child_cpu()
     start = time.time()
-    proc = subprocess.run(argv, env=env, cwd=cwd, capture_output=True, text=True)
-    end = time.time()
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True)
+    wall = time.time() - start
     if proc.returncode != 0:
         raise SystemExit(f"{argv} failed:\n{proc.stderr[-2000:]}")
-    return start, end, proc.stdout, _child_cpu() - cpu0
+    return wall, proc.stdout, _child_cpu() - cpu0, start
 
 
 def _phases(env):
-    start, end, out, _ = _spawn([sys.executable, "-c", CHILD], env)
+    wall, out, _, start = _spawn([sys.executable, "-c", CHILD], env)
     data = json.loads(out.strip().splitlines()[-1])
     row, last = {}, start
     for name, t, _ in data["marks"]:
@@ -97,88 +88,63 @@ def _phases(env):
         last = t
     row["before integrating"] = data["marks"][-1][1] - start
     row["cpu before integrating"] = data["marks"][-1][2]
-    row["process"] = end - start
-    row["scipy.signal imported"] = data["scipy_signal"]
-    row["backend"] = data["backend"]
-    row["numba imported"] = data["numba"]
+    row["modules"] = data["modules"]
     return row
-
-
-def _median(rows, key):
-    return statistics.median(r[key] for r in rows)
-
-
-def _seed_designs(src: Path, dst: Path):
-    """A per-user cache holding only the anti-alias designs of ``src`` (not the equilibria)."""
-    dst.mkdir()
-    for f in src.glob("antialias-*.npy"):
-        shutil.copy(f, dst / f.name)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--base", type=Path, default=None,
+                        help="a checkout of an earlier commit: its whole simulate process is timed too")
     args = parser.parse_args()
-    env = {k: v for k, v in os.environ.items() if k != "CRANE_TWIN_KERNELS"}
-    backends = {"aot": env, "jit": dict(env, CRANE_TWIN_KERNELS="jit")}
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    py = sys.executable
+    baselines = {"python -c pass": [py, "-c", "pass"], "import numpy": [py, "-c", "import numpy"],
+                 "import numpy, yaml": [py, "-c", "import numpy, yaml"]}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        (tmp / "triv").mkdir()
-        (tmp / "triv" / "trivial_njit.py").write_text(TRIVIAL)
-        py = sys.executable
-        baselines = {
-            "python -c pass": [py, "-c", "pass"],
-            "import numpy": [py, "-c", "import numpy"],
-            "import numba": [py, "-c", "import numba"],
-            "one cached @njit function": [py, "-c", "import trivial_njit; trivial_njit.f(1)"],
-        }
-        _spawn(baselines["one cached @njit function"], env, cwd=tmp / "triv")  # compile it into its cache
-        cache = tmp / "cache"
-        for name, benv in backends.items():
-            _phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(cache)))  # fills the cache (and any stale numba cache)
-        results = {name: [] for name in baselines}
-        cpus = {name: [] for name in baselines}
-        rows = {(b, state): [] for b in backends for state in STATES}
-        whole = {b: [] for b in backends}
+        warm = dict(env, CRANE_TWIN_CACHE_DIR=str(tmp / "cache"))
+        _phases(warm)  # fills the cache
+        procs = {"this tree": (warm, ROOT)}
+        if args.base is not None:
+            base = dict(os.environ, PYTHONPATH=str(args.base.resolve()), CRANE_TWIN_CACHE_DIR=str(tmp / "base-cache"))
+            procs["base " + str(args.base)] = (base, args.base)
+        simulate = {name: [py, "-c", SIMULATE, "simulate", "D1-F2-d20-F", "--duration", "0.01", "--quiet"]
+                    for name in procs}
+        for name, (penv, _) in procs.items():
+            _spawn(simulate[name] + ["--out", str(tmp / "warm-up")], penv)  # fills its caches (numba's too)
+        base_rows = {name: [] for name in baselines}
+        rows = {state: [] for state in STATES}
+        whole = {name: [] for name in procs}
         for k in range(args.repeat):
             for name, argv in baselines.items():
-                s, e, _, cpu = _spawn(argv, env, cwd=tmp / "triv")
-                results[name].append(e - s)
-                cpus[name].append(cpu)
-            for b, benv in backends.items():
-                rows[b, "no cache"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR="off")))
-                rows[b, "new user"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(tmp / f"empty-{b}{k}"))))
-                _seed_designs(cache, tmp / f"new-{b}{k}")
-                rows[b, "new params"].append(_phases(dict(benv, CRANE_TWIN_CACHE_DIR=str(tmp / f"new-{b}{k}"))))
-                warm_env = dict(benv, CRANE_TWIN_CACHE_DIR=str(cache))
-                rows[b, "warm"].append(_phases(warm_env))
-                s, e, _, cpu = _spawn([py, "-c", "import sys; from crane_twin.cli import main; sys.exit(main())",
-                                       "simulate", "--duration", "0.01", "--quiet", "--out", str(tmp / "sim")],
-                                      warm_env)
-                whole[b].append((e - s, cpu))
+                wall, _, cpu, _ = _spawn(argv, env)
+                base_rows[name].append((wall, cpu))
+            rows["no cache"].append(_phases(dict(env, CRANE_TWIN_CACHE_DIR="off")))
+            rows["new user"].append(_phases(dict(env, CRANE_TWIN_CACHE_DIR=str(tmp / f"empty{k}"))))
+            rows["warm"].append(_phases(warm))
+            for name, (penv, _) in procs.items():
+                wall, _, cpu, _ = _spawn(simulate[name] + ["--out", str(tmp / f"sim{k}")], penv)
+                whole[name].append((wall, cpu))
+    med = statistics.median
     print(f"start-up of a fresh process, median of {args.repeat} [s] (wall includes this machine's load; "
           f"CPU = user + system of the process)")
-    for name, values in results.items():
-        print(f"  baseline {name:30s} wall {statistics.median(values):6.3f} (min {min(values):.3f})  "
-              f"CPU {statistics.median(cpus[name]):6.3f}")
-    for b in backends:
-        used = {r["backend"] for state in STATES for r in rows[b, state]}
-        numba = any(r["numba imported"] for state in STATES for r in rows[b, state])
-        print(f"  kernels {b}: backend used {'/'.join(sorted(used))}, numba imported: {numba}")
+    for name, values in base_rows.items():
+        print(f"  baseline {name:24s} wall {med(w for w, _ in values):6.3f} (min {min(w for w, _ in values):.3f})  "
+              f"CPU {med(c for _, c in values):6.3f}")
+    modules = sorted({m for state in STATES for r in rows[state] for m in r["modules"]})
+    print(f"  modules a run imported of scipy, scipy.signal, numba: {', '.join(modules) or 'none'}")
     keys = ["imports", "parameters", "simulator", "first block", "before integrating", "cpu before integrating"]
-    head = "".join(f" {b + ' ' + state:>15s}" for b in backends for state in STATES)
-    print(f"  {'crane-twin simulate phase':26s}{head}")
+    print(f"  {'crane-twin simulate phase':26s}" + "".join(f" {state:>10s}" for state in STATES))
     for key in keys:
-        cells = "".join(f" {_median(rows[b, state], key):15.3f}" for b in backends
-                        for state in STATES)
-        print(f"  {key:26s}{cells}")
-    for state in STATES:
-        a, j = (_median(rows[b, state], "before integrating") for b in ("aot", "jit"))
-        print(f"  before integrating, {state:10s}: aot {a:.3f} s, jit {j:.3f} s, ratio jit/aot {j / a:.2f}x")
-    for b in backends:
-        print(f"  whole `crane-twin simulate --duration 0.01` process ({b}, warm): wall "
-              f"{statistics.median(w for w, _ in whole[b]):.3f} (min {min(w for w, _ in whole[b]):.3f})  "
-              f"CPU {statistics.median(c for _, c in whole[b]):.3f}")
+        print(f"  {key:26s}" + "".join(f" {med(r[key] for r in rows[state]):10.3f}" for state in STATES))
+    ref_wall, ref_cpu = (med(v[i] for v in base_rows["import numpy, yaml"]) for i in (0, 1))
+    for name, values in whole.items():
+        wall, cpu = med(w for w, _ in values), med(c for _, c in values)
+        print(f"  whole `crane-twin simulate D1-F2-d20-F --duration 0.01` ({name}, warm): wall {wall:.3f} "
+              f"(min {min(w for w, _ in values):.3f}), CPU {cpu:.3f}; / `import numpy, yaml`: wall "
+              f"{wall / ref_wall:.2f}x, CPU {cpu / ref_cpu:.2f}x")
 
 
 if __name__ == "__main__":
