@@ -20,6 +20,8 @@ simulator:
     block_steps: 0               # 0 = 100 steps (fast), 20 steps (real time)
     wait_for_setpoints: true
     setpoint_timeout_s: 30.0
+    lockstep: false              # true: wait for a controller's answer to every joint state (docs/ros.md)
+    lockstep_timeout_s: 10.0     # lock-step: longest wait for one answer [s of wall time]
     consumers: [recorder, comfort]
     flow_window_s: 0.0           # 0 = automatic: 0.05 s (fast), 1.0 s (real time)
     stall_timeout_s: 30.0

@@ -107,6 +107,8 @@ NUMBERS: dict[str, Number] = {
     "domain_base": Number(int, 0, 232, "", False, "first ROS_DOMAIN_ID (DDS allows 0-232)"),
     # run
     "domain_id": Number(int, 0, 232, "", False, "the run's ROS_DOMAIN_ID (DDS allows 0-232)"),
+    "lockstep_timeout": Number(float, 0.1, 3600.0, "s", False,
+                               "longest wait for a controller's answer to one tick (the simulator's range)"),
     # analyze
     "analysis_rate": Number(float, 1.0, 1e5, "Hz", False, "resampling rate"),
     "max_gap": Number(float, 0.0, 60.0, "s", False, "longest gap bridged by interpolation"),

@@ -69,6 +69,12 @@ def add_arguments(parser):
                         help="do not start this node: `--without trajectory` lets an external controller "
                              "drive /crane/drive_setpoints (the simulator starts holding the first setpoint)")
     parser.add_argument("--real-time", action="store_true", help="pace simulation time to the wall clock")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="with --without trajectory: after each /crane/joint_states message (stamped t) the "
+                             "simulator waits for your controller's JointTrajectory on /crane/drive_setpoints "
+                             "stamped >= t (or zero), so the run is reproducible (docs/ros.md, Lock-step)")
+    parser.add_argument("--lockstep-timeout", type=number("lockstep_timeout"), default=10.0, metavar="S",
+                        help="--lockstep: longest wait for one answer [s of wall time] (default 10)")
     parser.add_argument("--config", type=Path, default=None, help="crane parameter file (config/crane.yaml format)")
     parser.add_argument("--params", type=Path, action="append", default=[],
                         help="extra ROS parameter file (node_name: ros__parameters: ...), after config/nodes.yaml")
@@ -114,6 +120,7 @@ def node_overrides(args, out: Path) -> dict:
     return {
         "simulator": {**common, "duration_s": float(args.duration), "real_time": bool(args.real_time),
                       "wait_for_setpoints": "trajectory" not in without,
+                      "lockstep": bool(args.lockstep), "lockstep_timeout_s": float(args.lockstep_timeout),
                       "lag_file": str(out / "logs" / "simulator_stats.json")},
         "trajectory": dict(common),
         "comfort": {"duration_s": float(args.duration), "report_file": str(out / "report.json")},
@@ -213,6 +220,15 @@ class Child:
             return ""
         return "\n".join(text[-lines:])
 
+    def failure(self) -> str:
+        """Why the node exited early: its own one-line error (run_node's ``<name>: error: ...``) if it
+        printed one, else the last lines of its log."""
+        prefix = f"{self.name}: error: "
+        errors = [line for line in self.tail(lines=40).splitlines() if line.startswith(prefix)]
+        if errors:
+            return f"{errors[-1][len(prefix):]} (log: {self.shown_log_path})"
+        return f"last lines of {self.shown_log_path}:\n{self.tail()}"
+
     def interrupt(self):
         """SIGINT if still running (the node closes its files and exits)."""
         if self.proc.poll() is None:
@@ -234,6 +250,12 @@ def _check(args):
     parse_case(args.case)
     if not (args.duration > 0 and args.duration < 1e6):
         raise ConfigError(f"--duration must be a positive number of seconds, got {args.duration}")
+    if args.lockstep and "trajectory" not in args.without:
+        raise ConfigError("--lockstep waits for your controller's answer to each joint state: add --without "
+                          "trajectory (the trajectory node publishes the cycle once and answers no tick)")
+    if args.lockstep and args.real_time:
+        raise ConfigError("--lockstep and --real-time exclude each other: lock-step paces simulation time to "
+                          "the controller's answers, --real-time to the wall clock")
     if args.config is not None:
         from crane_twin.model.parameters import default_config_path, load_parameters
         if not args.config.is_file():
@@ -381,7 +403,8 @@ def _run_nodes(args, staging, target, keep, domain, how, signals):
                 children[name] = Child(name, argv, env, staging / "logs" / f"{name}.log",
                                        batch=args.real_time and name in REAL_TIME_BATCH_NODES,
                                        shown_log_path=keep / "logs" / f"{name}.log")
-        print(f"crane-twin run: {args.case}, {args.duration:g} s{' in real time' if args.real_time else ''}, "
+        mode = " in real time" if args.real_time else " in lock-step" if args.lockstep else ""
+        print(f"crane-twin run: {args.case}, {args.duration:g} s{mode}, "
               f"nodes {', '.join(names)}, ROS domain {domain} ({how}); writing beside {target}, moved "
               f"into place when complete", file=sys.stderr, flush=True)
         announce_compile()  # else the simulator node compiles numba's kernel silently, into its log
@@ -455,8 +478,7 @@ def _wait(children, report_path, deadline, timeout):
         for name, child in children.items():
             code = child.returncode
             if code is not None and (code != 0 or name in ("comfort", "trajectory")):
-                raise RunError(f"node {name} exited with code {code} before the end of the run; "
-                               f"last lines of {child.shown_log_path}:\n{child.tail()}")
+                raise RunError(f"node {name} exited with code {code} before the end of the run: {child.failure()}")
         sim = children.get("simulator")
         rec = children.get("recorder")
         if (sim.returncode == 0 and (rec is None or rec.returncode == 0) and report_path.is_file()):

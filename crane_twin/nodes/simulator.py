@@ -27,6 +27,10 @@ acknowledgement (~400 per second) a fifth; a sleeping thread wakes within
 ~0.1 ms at almost no cost. The executor keeps the setpoint subscription,
 the parameter services and the watchdog; a lock keeps the setpoint
 replacement and the integration apart.
+
+Lock-step (``lockstep: true``, :mod:`crane_twin.nodes.lockstep`): every
+joint state is a tick, and the stepping thread integrates no further until
+the controller's answer to it is in.
 """
 from __future__ import annotations
 
@@ -52,6 +56,7 @@ from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.convert import NS, ImuFiller, joint_state_msg, time_msg, trajectory_knots
 from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.guard import declare_guard
+from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.pipeline import STEP_RATE_HZ, TwinStream
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
@@ -116,6 +121,11 @@ class SimulatorNode(Node):
                                              "/crane/drive_setpoints before integrating")
         self.setpoint_timeout_s = ps.declare("setpoint_timeout_s", 30.0, "deadline for the first trajectory "
                                              "and for the consumers [s of wall time]", float_range=(0.1, 3600.0))
+        lockstep = ps.declare("lockstep", False, "lock-step with a controller: after each /crane/joint_states "
+                              "message stamped t, integrate no further until a JointTrajectory stamped >= t "
+                              "(or zero) arrives on /crane/drive_setpoints; replaces wait_for_setpoints")
+        lockstep_timeout_s = ps.declare("lockstep_timeout_s", 10.0, "lock-step: longest wait for one tick's "
+                                        "answer [s of wall time]", float_range=(0.1, 3600.0))
         self.consumers = list(ps.declare("consumers", ["recorder", "comfort"], "node names whose "
                                          "/crane/_progress/<name> acknowledgements throttle the simulator; "
                                          "empty: no flow control"))
@@ -154,6 +164,10 @@ class SimulatorNode(Node):
         self.stream = TwinStream(self.params, parse_case(self.case), STEP_RATE_HZ // self.accel_rate_hz,
                                  STEP_RATE_HZ // self.joint_rate_hz)
         self.end_ns = int(round(self.duration_s * NS / DT_NS)) * DT_NS if self.duration_s > 0 else None
+        if lockstep:
+            self.block_steps = lockstep_block_steps(self.block_steps, self.joint_rate_hz, self.clock_rate_hz,
+                                                    self.real_time)
+            self.wait_for_setpoints = False  # the controller's answers are the setpoints
         if self.block_steps == 0:
             self.block_steps = REAL_TIME_BLOCK_STEPS if self.real_time else 100
         self._set_flow_window(self.flow_window_s)
@@ -172,7 +186,6 @@ class SimulatorNode(Node):
         # The viewers' topics: robot model, TF (where tf2_msgs exists), markers (crane_twin.nodes.visuals).
         self.visuals = TwinVisuals(self, self.params, self.case, self.stream.locations, markers_rate_hz, marker_scale)
         self._streams = [p for _, _, p in self._imu] + [self._joint_pub, self._clock_pub] + self.visuals.streams
-        self.create_subscription(JointTrajectory, "/crane/drive_setpoints", self._on_setpoints, SETPOINT_QOS)
         self.add_post_set_parameters_callback(self._after_set)
 
         self.gate = ProgressGate(self, self.consumers)
@@ -181,6 +194,12 @@ class SimulatorNode(Node):
         self._stepper = NodeThread(self, self._step_loop, "crane_twin stepper")
         self._stop = self._stepper.stop_event
         self._lock = threading.Lock()
+        if lockstep:  # answers are taken by the stepping thread at each tick, never by a callback
+            self.lockstep = LockStep(self, self.stream, self._lock, self.joint_rate_hz, lockstep_timeout_s,
+                                     [self._joint_pub, self._clock_pub], self.consumers, self.end_ns)
+        else:
+            self.lockstep = None
+            self.create_subscription(JointTrajectory, "/crane/drive_setpoints", self._on_setpoints, SETPOINT_QOS)
         self.state = "waiting"
         self.have_setpoints = False
         self.finished = False
@@ -194,8 +213,9 @@ class SimulatorNode(Node):
         self.get_logger().info(
             f"case {self.case}, {self.duration_s:g} s, Imu {self.accel_rate_hz} Hz, joints "
             f"{self.joint_rate_hz} Hz, clock {self.clock_rate_hz} Hz, "
-            f"{'real time' if self.real_time else 'as fast as possible'}; waiting for "
-            f"{'setpoints and ' if self.wait_for_setpoints else ''}consumers {self.consumers}")
+            f"{'real time' if self.real_time else 'lock-step' if lockstep else 'as fast as possible'}; waiting for "
+            f"{'setpoints and ' if self.wait_for_setpoints else 'a controller and ' if lockstep else ''}"
+            f"consumers {self.consumers}")
 
     # ------------------------------------------------------------ inputs
     def _on_setpoints(self, msg):
@@ -238,12 +258,13 @@ class SimulatorNode(Node):
         self._stepper.raise_error()
         if self.state == "waiting":
             self.gate.poll()
+            controller = self.lockstep.missing() if self.lockstep is not None else None
             ready = (self.guard.ready and (self.have_setpoints or not self.wait_for_setpoints)
-                     and self._consumers_matched())
+                     and self._consumers_matched() and controller is None)
             if ready:
                 self._start()
             elif now - self._t_created > self.setpoint_timeout_s:
-                missing = []
+                missing = [controller] if controller else []
                 if self.wait_for_setpoints and not self.have_setpoints:
                     missing.append("a trajectory on /crane/drive_setpoints (start the trajectory node, or "
                                    "set wait_for_setpoints:=false to start holding the first setpoint)")
@@ -304,6 +325,8 @@ class SimulatorNode(Node):
                     return
             # Late (real time): the next block at once, block by block until caught up.
             self.gate.poll()
+            if self.lockstep is not None and not self.lockstep.wait(self.stream.time_ns, self._stop):
+                return
             with self._lock:
                 advanced = self._one_block()
             if not advanced and self.state == "running":
@@ -347,7 +370,10 @@ class SimulatorNode(Node):
         if self.end_ns is not None:
             n = min(n, (self.end_ns - t) // DT_NS)
         before_ns = self.stream.time_ns
-        self._publish(self.stream.advance(n))
+        b = self.stream.advance(n)
+        if self.lockstep is not None:
+            self._publish_clock(b.end_ns)  # /clock reaches the tick before its joint state does
+        self._publish(b)
         if self._t0 is not None and self.real_time:
             wall = time.monotonic_ns() - self._t0
             self.lags_ns.append(wall - before_ns)
@@ -367,7 +393,11 @@ class SimulatorNode(Node):
             self._joint_pub.publish(joint_state_msg(names, t, q, qd, e))
         self.published["joint_states"] += len(b.joint_time_ns)
         self.visuals.publish(b)
-        while self._next_clock_ns <= b.end_ns:
+        self._publish_clock(b.end_ns)
+
+    def _publish_clock(self, end_ns):
+        """``/clock`` up to ``end_ns`` [ns] at ``clock_rate_hz``."""
+        while self._next_clock_ns <= end_ns:
             self._clock_pub.publish(Clock(clock=time_msg(self._next_clock_ns)))
             self._next_clock_ns += self._clock_period_ns
             self.published["clock"] += 1
@@ -402,10 +432,15 @@ class SimulatorNode(Node):
                     f"max {stats['max_ms']:.3f} ms")
         else:
             stats = None
+        if self.lockstep is not None and self.lockstep.waits_s:
+            waits = self.lockstep.stats()["wait_ms"]
+            msg += (f"; lock-step: {len(self.lockstep.waits_s)} ticks answered, wait for an answer p50 "
+                    f"{waits['p50']:.2f} ms, max {waits['max']:.2f} ms, {waits['total_s']:.2f} s in all")
         if self.lag_file:
             with open(self.lag_file, "w") as f:
                 json.dump({"wall_s": wall, "sim_s": sim, "real_time_factor": sim / wall, "lag": stats,
-                           "published": self.published}, f, indent=2)
+                           "published": self.published,
+                           "lockstep": self.lockstep.stats() if self.lockstep is not None else None}, f, indent=2)
         self.get_logger().info(msg)
 
 
