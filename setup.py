@@ -69,6 +69,9 @@ setup(
     entry_points={
         "console_scripts": [f"{name}={target}" for name, target in NODES.items()]
         + [f"crane-twin-{name}={target}" for name, target in NODES.items()]
-        + ["crane-twin=crane_twin.cli:main"],
+        + ["crane-twin=crane_twin.cli:main",
+           # the example controller (docs/ros.md, "Lock-step"): `ros2 run crane_twin example_controller`
+           "example_controller=crane_twin.examples.controller:main",
+           "crane-twin-example-controller=crane_twin.examples.controller:main"],
     },
 )

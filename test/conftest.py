@@ -7,6 +7,8 @@ runs never cross. Child processes started by tests inherit both settings.
 """
 import os
 
+import pytest
+
 from crane_twin.study.domains import lease_domain
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -15,3 +17,13 @@ os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 # Held until the pytest process exits; the kernel drops the lock if it dies.
 _SESSION_DOMAIN = lease_domain(base=40)
 os.environ["ROS_DOMAIN_ID"] = str(_SESSION_DOMAIN.__enter__())
+
+
+@pytest.fixture(scope="module")
+def context():
+    """An rclpy context of the test module's own (rclpy is loaded by the tests that use it only)."""
+    import rclpy
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)

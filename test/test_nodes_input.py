@@ -26,15 +26,6 @@ def _signals():
     return out
 
 
-@pytest.fixture(scope="module")
-def context():
-    import rclpy
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def _spin_until(context, nodes, done, timeout=10.0):
     from rclpy.executors import SingleThreadedExecutor
     executor = SingleThreadedExecutor(context=context)
