@@ -158,7 +158,10 @@ def child_env(logs: Path, real_time: bool = False) -> dict:
     once; a Fast DDS thread sends batches of a fast stream), synchronous in
     real time, where messages come a few at a time every few milliseconds and
     handing each burst to the sending thread costs 3x the CPU of sending it
-    in place (measured: ~120 against ~40 µs per Imu message, docs/ros.md)."""
+    in place (measured: ~120 against ~40 µs per Imu message, docs/ros.md),
+    and in lock-step (``real_time`` true here too), where every tick is a
+    round trip to the controller that the sending thread's hand-over
+    lengthens (wait per tick p50 5.2 against 2.6 ms, benchmarks/bench_lockstep.py)."""
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if not (env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or env.get("FASTDDS_DEFAULT_PROFILES_FILE")):
@@ -382,7 +385,7 @@ def _run_nodes(args, staging, target, keep, domain, how, signals):
     overrides["recorder"]["parameter_files"] = [str(base)] + [str(p.resolve()) for p in args.params]
     from crane_twin.nodes.guard import new_run_id
     run_id = new_run_id()
-    env = child_env(staging / "logs", args.real_time)
+    env = child_env(staging / "logs", args.real_time or args.lockstep)
     env["ROS_DOMAIN_ID"] = str(domain)
     timeout = args.timeout if args.timeout is not None else 120.0 + 10.0 * args.duration
     names = [n for n in NODES if n not in set(args.without)]
