@@ -35,6 +35,8 @@ def _untouched(out):
     (["analyze", "/etc/hostname"], ["/etc/hostname", "not an MCAP file", ".mcap file or a rosbag2 directory"]),
     (["analyze", "missing.mcap"], ["missing.mcap", "does not exist", ".mcap file or a rosbag2 directory"]),
     (["study", "--case", "NOPE"], ["'NOPE'", *CASE_NAMES]),
+    (["run", "--lockstep"], ["--lockstep", "add --without trajectory"]),
+    (["run", "--lockstep", "--without", "trajectory", "--real-time"], ["--lockstep and --real-time"]),
 ])
 def test_a_user_error_is_one_clear_line_and_leaves_the_output_alone(argv, words, out, capsys):
     code = cli_main([*argv, "--out", str(out)])
