@@ -19,6 +19,7 @@ Figures per run:
   run and the controller), then both synchronous.
 """
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -28,13 +29,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from crane_twin.study.domains import lease_domain
+
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 
 
 def run_twin(out, case, duration, lockstep, mode=None):
     """One run; (whole wall [s], simulator statistics, controller CPU [s] or None)."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
     if mode:
         env["RMW_FASTRTPS_PUBLICATION_MODE"] = mode
     controller = None
@@ -69,7 +71,10 @@ def main():
                ("lock-step, both asynchronous", True, "ASYNCHRONOUS"),
                ("lock-step, both synchronous", True, "SYNCHRONOUS")]
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
+    # The controller must be on the run's domain: ROS_DOMAIN_ID if set, else one leased (as crane-twin run would).
+    with contextlib.ExitStack() as stack, tempfile.TemporaryDirectory() as tmp:
+        if not os.environ.get("ROS_DOMAIN_ID"):
+            os.environ["ROS_DOMAIN_ID"] = str(stack.enter_context(lease_domain()))
         for r in range(args.repeat):
             for i, (label, lockstep, mode) in enumerate(configs):
                 rows.append((label, *run_twin(Path(tmp) / f"{r}-{i}", args.case, args.duration, lockstep, mode)))

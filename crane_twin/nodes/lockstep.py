@@ -166,11 +166,11 @@ class LockStep:
                     f"true; e.g. `crane-twin-example-controller`)")
         self._check_publishers(None, len(infos))
         names = {i.node_name for i in infos}
+        who = _publisher_names(self.node, ANSWER_TOPIC)
         if self.sub.get_publisher_count() < 1:
-            return f"DDS matching of the controller's {ANSWER_TOPIC} publisher ({_publisher_names(self.node, ANSWER_TOPIC)})"
+            return f"DDS matching of the controller's {ANSWER_TOPIC} publisher ({who})"
         if not any(i.node_name in names for i in self.node.get_subscriptions_info_by_topic(TICK_TOPIC)):
-            return (f"a {TICK_TOPIC} subscription of the controller ({_publisher_names(self.node, ANSWER_TOPIC)}): "
-                    "its ticks")
+            return f"a {TICK_TOPIC} subscription of the controller ({who}): its ticks"
         if not publishers_matched(self.node, self._tick_publishers, [*self._consumers, *names]):
             return f"DDS matching of the controller's {TICK_TOPIC} and /clock subscriptions"
         return None
@@ -249,15 +249,16 @@ class LockStep:
     def _timeout_message(self, t_ns) -> str:
         msg = (f"no answer on {ANSWER_TOPIC} to the tick at t = {t_ns / NS:.3f} s ({TICK_TOPIC} stamped "
                f"{t_ns // NS}.{t_ns % NS:09d}) within {self.timeout_s:g} s of wall time (lock-step); ")
+        who = _publisher_names(self.node, ANSWER_TOPIC)
         if self._stale_tick:
             n = self._stale_tick
-            msg += (f"{n} answer{'s' if n > 1 else ''} arrived stamped before its tick (the "
-                    f"last stamped {self._last_stale_ns / NS:.3f} s, from {_publisher_names(self.node, ANSWER_TOPIC)}): "
-                    "stamp each answer with its joint state's stamp, get_clock().now() under use_sim_time, or zero; ")
+            msg += (f"{n} answer{'s' if n > 1 else ''} arrived stamped before its tick (the last stamped "
+                    f"{self._last_stale_ns / NS:.3f} s, from {who}): stamp each answer with its joint state's "
+                    "stamp, get_clock().now() under use_sim_time, or zero; ")
         elif self.sub.get_publisher_count() == 0:
             msg += "nobody publishes it now; "
         else:
-            msg += (f"its publisher ({_publisher_names(self.node, ANSWER_TOPIC)}) sent nothing for this tick; "
+            msg += (f"its publisher ({who}) sent nothing for this tick; "
                     "a controller answers every joint state; ")
         return msg + _RAISE
 
