@@ -26,3 +26,13 @@ os.environ["ROS_DOMAIN_ID"] = str(_SESSION_DOMAIN.__enter__())
 def params():
     """The package's config/crane.yaml, loaded once (CraneParameters is frozen, so sharing is safe)."""
     return load_parameters()
+
+
+@pytest.fixture(scope="module")
+def context():
+    """An rclpy context of the test module's own (rclpy is loaded by the tests that use it only)."""
+    import rclpy
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
