@@ -10,7 +10,7 @@ from crane_twin.model.simulator import simulate
 from crane_twin.nodes.pipeline import TwinStream
 
 CASE = "D1-F2-d20-F"
-FIELDS = ("accel_time_ns", "joint_time_ns", "q", "qd", "effort")
+FIELDS = ("accel_time_ns", "joint_time_ns", "q", "qd", "effort", "loads_time_ns", "force", "moment")
 PER_LOCATION = ("acceleration", "angular_velocity", "orientation")
 
 
@@ -49,6 +49,11 @@ def test_fixed_blocks_equal_simulate_and_earlier_blocks_stay_intact(params):
     np.testing.assert_array_equal(joined(blocks, "q"), ref.q)
     np.testing.assert_array_equal(joined(blocks, "qd"), ref.qd)
     np.testing.assert_array_equal(joined(blocks, "effort")[:, [6, 7, 8, 9, 12]], ref.drive_effort)
+    # the loads stream: simulate's joint reactions, sample for sample
+    np.testing.assert_array_equal(joined(blocks, "loads_time_ns"), ref.loads_time_ns)
+    np.testing.assert_array_equal(joined(blocks, "force"), ref.reaction_force)
+    np.testing.assert_array_equal(joined(blocks, "moment"), ref.reaction_moment)
+    assert ref.loads_time_ns.size == int(round(duration * ref.loads_rate_hz))
     for name in PER_LOCATION:
         for loc in ref.acceleration:
             np.testing.assert_array_equal(joined(blocks, name, loc), getattr(ref, name)[loc])

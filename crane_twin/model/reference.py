@@ -178,24 +178,39 @@ class ReferenceModel:
                 e[i] -= h + g
         return M, e
 
-    def support_forces(self, q, qd):
-        """Paper-form s (19): generalised forces of the base and seat spring-dampers at q, q̇."""
+    def gradient(self, body, q):
+        """(T, {i: T_i}) of a body: its transform and first partial derivatives only."""
+        chain = self.chains[body]
+        return self._product(chain, q, {}), {idx: self._product(chain, q, {idx: 1}) for idx, _ in chain}
+
+    def support_deflections(self, q, qd):
+        """Deflection, rate and gradient of every base and seat support at q, q̇.
+
+        Returns
+        -------
+        base : list of 8 (row, e, ė, {k: ∂e/∂q_k})
+            Table 1 order; e = T(b) r_b - r_g in ground axes [m], ė [m/s];
+            ∂e/∂q_k = ∂ė/∂q̇_k.
+        seat : list of 4 (row, e, ė, {k: ∂e/∂q_k})
+            Table 2 order; e = T(c,1)^-1 T(s) r_s - r_c in column axes.
+        R_column : (3, 3)
+            The column's rotation (column axes to world), for the seat's forces.
+        """
         q = np.asarray(q, float)
         qd = np.asarray(qd, float)
         a = self.arrays
-        s = np.zeros(19)
-        Tb, Tbi, _ = self.derivatives(0, q)
+        base = []
+        Tb, Tbi = self.gradient(0, q)
         for row in a.bsup:
             r = np.append(row[0:3], 1.0)
             e = (Tb @ r)[:3] - row[3:6]
-            de = {k: (Tbi[k] @ r)[:3] for k in Tbi}  # ∂e/∂q_k = ∂ė/∂q̇_k
-            edot = sum(de[k] * qd[k] for k in de)
-            for k in de:
-                s[k] -= de[k] @ (row[6:9] * e) + de[k] @ (row[9:12] * edot)
+            de = {k: (Tbi[k] @ r)[:3] for k in Tbi}
+            base.append((row, e, sum(de[k] * qd[k] for k in de), de))
         # seat: e = (T(c,1)^-1 T(s) r_s - r_c) in column axes, depends on q_b, ψ1 and q_s
-        Tc, Tci, _ = self.derivatives(1, q)
-        Ts, Tsi, _ = self.derivatives(8, q)
+        Tc, Tci = self.gradient(1, q)
+        Ts, Tsi = self.gradient(8, q)
         Tc_inv = np.linalg.inv(Tc)
+        seat = []
         for row in a.ssup:
             rs = np.append(row[0:3], 1.0)
             p = Ts @ rs
@@ -205,10 +220,35 @@ class ReferenceModel:
                 de[k] = de.get(k, 0.0) + (-(Tc_inv @ Tk @ Tc_inv) @ p)[:3]
             for k, Tk in Tsi.items():
                 de[k] = de.get(k, 0.0) + (Tc_inv @ Tk @ rs)[:3]
-            edot = sum(de[k] * qd[k] for k in de)
+            seat.append((row, e, sum(de[k] * qd[k] for k in de), de))
+        return base, seat, Tc[:3, :3]
+
+    def support_forces(self, q, qd):
+        """Paper-form s (19): generalised forces of the base and seat spring-dampers at q, q̇."""
+        base, seat, _ = self.support_deflections(q, qd)
+        s = np.zeros(19)
+        for row, e, edot, de in base + seat:
             for k in de:
                 s[k] -= de[k] @ (row[6:9] * e) + de[k] @ (row[9:12] * edot)
         return s
+
+    def support_point_forces(self, q, qd):
+        """Force of every support at q, q̇ [N], world axes.
+
+        Returns
+        -------
+        base : (8, 3)
+            Force of each base support on the base (Table 1 order):
+            -(S e + D ė) of its ground-frame deflection.
+        seat : (4, 3)
+            Force of each seat support on the seat (Table 2 order), its
+            column-axes -(S e + D ė) turned to world axes; the column receives
+            the opposite force at the same point.
+        """
+        base, seat, Rc = self.support_deflections(q, qd)
+        fb = np.array([-(row[6:9] * e + row[9:12] * edot) for row, e, edot, _ in base])
+        fs = np.array([-Rc @ (row[6:9] * e + row[9:12] * edot) for row, e, edot, _ in seat])
+        return fb, fs
 
     def accelerations(self, q, qd, drive_pos, drive_vel):
         """q̈ of M q̈ = e + s + d (the drives d; friction f not included) at q, q̇."""

@@ -22,6 +22,8 @@ from crane_twin.errors import ConfigError, SimulationDiverged
 from crane_twin.model import kernels as K
 from crane_twin.model.arrays import DRIVEN_JOINTS, LOCATIONS, build_arrays
 from crane_twin.model.decimation import Decimator
+from crane_twin.model.loads import LOADS_DECIMATION, support_force_history
+from crane_twin.model.reference import ReferenceModel
 
 __all__ = [
     "COORDINATE_NAMES", "LOCATIONS", "DT_NS", "StepBlock", "Simulator", "SimulationResult", "simulate",
@@ -321,6 +323,10 @@ class Simulator:
     def support_forces(self, q=None, qd=None):
         """Forces of the supports at the state (default current) [N], world axes.
 
+        The paper-form deflections of :meth:`ReferenceModel.support_point_forces`
+        (numpy, one state), so that the same numbers come from a recorded state
+        (:func:`crane_twin.model.loads.support_force_history`) as from the live one.
+
         Returns
         -------
         base : (8, 3)
@@ -331,22 +337,7 @@ class Simulator:
         """
         q = self.q if q is None else np.asarray(q, float)
         qd = self.qd if qd is None else np.asarray(qd, float)
-        a = self.arrays
-        K._kinematics_and_bias(q, qd, a.bodies, a.lengths, a.bsup[:0], a.ssup[:0], a.misc[0], self._work)
-        Rf, pf, Vc, Vs = (self._work[k].copy() for k in (0, 1, 4, 5))
-        base = np.empty((8, 3))
-        for i, row in enumerate(a.bsup):
-            P = pf[0] + Rf[0] @ row[0:3]
-            v = Vc[5, 3:6] + np.cross(Vc[5, 0:3], P)
-            base[i] = -(row[6:9] * (P - row[3:6]) + row[9:12] * v)
-        seat = np.empty((4, 3))
-        Rc = Rf[1]
-        for i, row in enumerate(a.ssup):
-            P = pf[8] + Rf[8] @ row[0:3]
-            Pc = pf[1] + Rc @ row[3:6]
-            vrel = (Vs[5, 3:6] + np.cross(Vs[5, 0:3], P)) - (Vc[6, 3:6] + np.cross(Vc[6, 0:3], P))
-            seat[i] = -Rc @ (row[6:9] * (Rc.T @ (P - Pc)) + row[9:12] * (Rc.T @ vrel))
-        return base, seat
+        return ReferenceModel(self.arrays).support_point_forces(q, qd)
 
     def accelerations(self, drive_pos=None, drive_vel=None):
         """Generalised accelerations q̈ (19) at the current state and drive input."""
@@ -469,7 +460,12 @@ class SimulationResult:
     Acceleration-rate streams (``accel_time_ns``): ``acceleration``,
     ``angular_velocity`` (anti-aliased), ``orientation`` (sampled). Joint-rate
     streams (``joint_time_ns``): ``q``, ``qd``, ``drive_effort``, ``friction``,
-    ``friction_coefficient``, ``reaction_force``, ``reaction_moment`` (anti-aliased).
+    ``friction_coefficient`` (anti-aliased), and ``base_support_force``
+    (n, 8, 3), ``seat_support_force`` (n, 4, 3) [N, world axes] computed from
+    those q, q̇ (:func:`crane_twin.model.loads.support_force_history`).
+    Loads-rate streams (``loads_time_ns``): ``reaction_force`` [N],
+    ``reaction_moment`` [N·m] (n, 7, 3), the wrench each crane link receives at
+    its joint, in its own frame (anti-aliased; :mod:`crane_twin.model.loads`).
     """
 
     case: str
@@ -486,18 +482,24 @@ class SimulationResult:
     drive_effort: np.ndarray
     friction: np.ndarray
     friction_coefficient: np.ndarray
+    loads_rate_hz: float
+    loads_time_ns: np.ndarray
     reaction_force: np.ndarray
     reaction_moment: np.ndarray
+    base_support_force: np.ndarray
+    seat_support_force: np.ndarray
     stats: dict = field(default_factory=dict)
 
     def arrays(self) -> dict:
         """Flat name -> array mapping (the ``.npz`` content)."""
-        out = {"accel_time_ns": self.accel_time_ns, "joint_time_ns": self.joint_time_ns}
+        out = {"accel_time_ns": self.accel_time_ns, "joint_time_ns": self.joint_time_ns,
+               "loads_time_ns": self.loads_time_ns}
         for loc in LOCATIONS:
             out[f"acceleration_{loc}"] = self.acceleration[loc]
             out[f"angular_velocity_{loc}"] = self.angular_velocity[loc]
             out[f"orientation_{loc}"] = self.orientation[loc]
-        for name in ("q", "qd", "drive_effort", "friction", "friction_coefficient", "reaction_force", "reaction_moment"):
+        for name in ("q", "qd", "drive_effort", "friction", "friction_coefficient", "reaction_force", "reaction_moment",
+                     "base_support_force", "seat_support_force"):
             out[name] = getattr(self, name)
         return out
 
@@ -513,19 +515,27 @@ class SimulationResult:
             "duration_s": self.duration_s,
             "accel_rate_hz": self.accel_rate_hz,
             "joint_rate_hz": self.joint_rate_hz,
+            "loads_rate_hz": self.loads_rate_hz,
             "coordinate_names": list(COORDINATE_NAMES),
             "drive_names": list(DRIVE_NAMES),
             "locations": list(LOCATIONS),
             "acceleration_axes": "ISO 2631-1 x fore-aft, y lateral, z vertical; dynamic (gravity excluded) [m/s^2]",
             "acceleration": accel,
             "max_friction_coefficient": np.abs(self.friction_coefficient).max(axis=0).tolist(),
+            "loads_frames": "reaction_force/moment [N, N*m]: the wrench link (c,i) receives from link (c,i-1) at "
+                            "its joint, frame (c,i) axes (crane/<link> of /tf); support forces [N] in world axes",
+            "max_joint_force": np.linalg.norm(self.reaction_force, axis=2).max(axis=0).tolist()
+            if len(self.reaction_force) else [],
+            "max_joint_moment": np.linalg.norm(self.reaction_moment, axis=2).max(axis=0).tolist()
+            if len(self.reaction_moment) else [],
             "final_q": self.q[-1].tolist() if len(self.q) else [],
             **self.stats,
         }
 
 
 def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint_decimation=100, progress=None,
-             block_steps=2000, step_ns=DT_NS) -> SimulationResult:
+             block_steps=2000, step_ns=DT_NS, loads_decimation=LOADS_DECIMATION,
+             support_forces=True) -> SimulationResult:
     """Run one case in-process with the simulator node's pieces.
 
     The cycle's knots (:func:`crane_twin.cycle.operating_cycle`) feed a
@@ -538,10 +548,10 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
     case : str or LoadCase
     duration_s : float
         Simulated time [s] (the paper's indices use the first 13 s).
-    accel_decimation, joint_decimation : int
-        Divisors of the 10 kHz default step rate for the acceleration and
-        joint streams: the output periods are ``DT_NS * decimation`` whatever
-        the step.
+    accel_decimation, joint_decimation, loads_decimation : int
+        Divisors of the 10 kHz default step rate for the acceleration, joint
+        and loads streams: the output periods are ``DT_NS * decimation``
+        whatever the step.
     progress : callable(t_s, duration_s), optional
         Called after every block.
     block_steps : int
@@ -551,7 +561,11 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
         output rates and instants stay the same: the decimation factors become
         ``DT_NS * decimation / step_ns`` and each anti-alias filter is designed
         for that factor, i.e. for the new input rate (the same cut-off in Hz).
-        It must be even and divide both output periods (:func:`check_step`).
+        It must be even and divide the output periods (:func:`check_step`).
+    support_forces : bool
+        Compute the base and seat support forces from the joint stream
+        (~0.3 ms of numpy per joint sample); False leaves them empty (n, 0, 3),
+        for callers that do not use them (design studies).
 
     Raises
     ------
@@ -559,17 +573,20 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
         A step that does not fit the output periods.
     """
     accel_period_ns, joint_period_ns = DT_NS * int(accel_decimation), DT_NS * int(joint_decimation)
-    step_ns = check_step(step_ns, accel_period_ns, joint_period_ns)
+    loads_period_ns = DT_NS * int(loads_decimation)
+    step_ns = check_step(step_ns, accel_period_ns, joint_period_ns, loads_period_ns)
     step_s = step_ns * 1e-9
     accel_factor, joint_factor = accel_period_ns // step_ns, joint_period_ns // step_ns
+    loads_factor = loads_period_ns // step_ns
     wall0 = time.perf_counter()
     sim = Simulator(params, case, step_ns=step_ns)
     setup_s = time.perf_counter() - wall0
     interp = sim.trajectory.interpolator()
     n_total = int(round(duration_s * 1e9 / step_ns))
     dec_acc = Decimator(accel_factor, 24)
-    dec_joint = Decimator(joint_factor, 19 + 19 + 5 + 7 + 7 + 21 + 21)
-    acc_parts, quat_parts, joint_parts = [], [], []
+    dec_joint = Decimator(joint_factor, 19 + 19 + 5 + 7 + 7)
+    dec_loads = Decimator(loads_factor, 21 + 21)
+    acc_parts, quat_parts, joint_parts, loads_parts = [], [], [], []
     done = 0
     half = step_ns // 2
     wall1 = time.perf_counter()
@@ -586,9 +603,11 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
         steps = (done + np.arange(1, n + 1))
         pick = steps % accel_factor == 0
         quat_parts.append(np.concatenate([block.orientation[loc][pick] for loc in LOCATIONS], axis=1))
-        joint = np.concatenate([block.q, block.qd, block.drive_effort, block.friction, block.friction_coefficient,
-                                block.reaction_force.reshape(n, 21), block.reaction_moment.reshape(n, 21)], axis=1)
+        joint = np.concatenate([block.q, block.qd, block.drive_effort, block.friction, block.friction_coefficient],
+                               axis=1)
         joint_parts.append(dec_joint.process(joint))
+        loads_parts.append(dec_loads.process(np.concatenate([block.reaction_force.reshape(n, 21),
+                                                             block.reaction_moment.reshape(n, 21)], axis=1)))
         done += n
         if progress is not None:
             progress(done * step_s, n_total * step_s)
@@ -597,10 +616,16 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
     acc = np.concatenate(acc_parts)
     quat = np.concatenate(quat_parts)
     joint = np.concatenate(joint_parts)
+    loads = np.concatenate(loads_parts)
     acc_t = accel_period_ns * np.arange(1, acc.shape[0] + 1, dtype=np.int64)
     joint_t = joint_period_ns * np.arange(1, joint.shape[0] + 1, dtype=np.int64)
-    cols = np.cumsum([0, 19, 19, 5, 7, 7, 21, 21])
-    part = [joint[:, cols[i]:cols[i + 1]] for i in range(7)]
+    loads_t = loads_period_ns * np.arange(1, loads.shape[0] + 1, dtype=np.int64)
+    cols = np.cumsum([0, 19, 19, 5, 7, 7])
+    part = [joint[:, cols[i]:cols[i + 1]] for i in range(5)]
+    if support_forces:
+        base_force, seat_force = support_force_history(sim.arrays, part[0], part[1])
+    else:
+        base_force, seat_force = np.zeros((joint.shape[0], 0, 3)), np.zeros((joint.shape[0], 0, 3))
     stats = {
         "setup_s": setup_s,
         "wall_s": wall,
@@ -621,6 +646,7 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
         angular_velocity={loc: acc[:, 12 + 3 * k:15 + 3 * k] for k, loc in enumerate(LOCATIONS)},
         orientation={loc: quat[:, 4 * k:4 * k + 4] for k, loc in enumerate(LOCATIONS)},
         joint_time_ns=joint_t, q=part[0], qd=part[1], drive_effort=part[2], friction=part[3],
-        friction_coefficient=part[4], reaction_force=part[5].reshape(-1, 7, 3),
-        reaction_moment=part[6].reshape(-1, 7, 3), stats=stats,
+        friction_coefficient=part[4], loads_rate_hz=1e9 / loads_period_ns, loads_time_ns=loads_t,
+        reaction_force=loads[:, :21].reshape(-1, 7, 3), reaction_moment=loads[:, 21:].reshape(-1, 7, 3),
+        base_support_force=base_force, seat_support_force=seat_force, stats=stats,
     )

@@ -7,7 +7,9 @@ interpolator, :meth:`Simulator.advance`'s integration, one :class:`Decimator`
 over the 24 acceleration-rate channels and one over the joint channels,
 orientation sampled at the decimated instants); the decimators' output does
 not depend on the block sizes, which is why the ROS run equals the
-in-process run. Blocks are packed straight from the kernel's output arrays,
+in-process run. The loads stream (``/crane/loads/<joint>``: each crane
+link's wrench at its joint, in its own frame) has a decimator of its own at
+:data:`crane_twin.model.loads.LOADS_DECIMATION`, as ``simulate``'s. Blocks are packed straight from the kernel's output arrays,
 because at the node's 40-step blocks the repacking, not the arithmetic, is
 what the numpy side costs.
 """
@@ -19,6 +21,7 @@ import numpy as np
 
 from crane_twin.cycle import DRIVE_JOINT_INDEX, DRIVE_NAMES
 from crane_twin.model.decimation import Decimator
+from crane_twin.model.loads import LOADS_DECIMATION
 from crane_twin.model.simulator import COORDINATE_NAMES, DT_NS, LOCATIONS, Simulator
 from crane_twin.nodes.rates import STEP_RATE_HZ, allowed_rates
 from crane_twin.setpoints import SetpointInterpolator
@@ -54,6 +57,12 @@ class StreamBlock:
         Generalised coordinates [m | rad] and rates, anti-aliased.
     effort : (k, 19)
         Drive effort [N·m | N] on the driven coordinates, 0 on the others.
+    loads_time_ns : int64 (l,)
+        Times of the loads-rate samples [ns].
+    force, moment : (l, 7, 3)
+        Force [N] and moment [N·m] each crane link receives at its joint, in
+        the link's frame (joints ``psi_c1`` .. ``psi_c7``, frames
+        :data:`crane_twin.robot.frames.JOINT_LINK_FRAMES`), anti-aliased.
     """
 
     end_ns: int
@@ -65,6 +74,9 @@ class StreamBlock:
     q: np.ndarray
     qd: np.ndarray
     effort: np.ndarray
+    loads_time_ns: np.ndarray
+    force: np.ndarray
+    moment: np.ndarray
 
 
 class TwinStream:
@@ -74,23 +86,26 @@ class TwinStream:
     ----------
     params : CraneParameters
     case : str or LoadCase
-    accel_decimation, joint_decimation : int
-        Divisors of the 10 kHz step rate for the Imu and joint-state streams.
+    accel_decimation, joint_decimation, loads_decimation : int
+        Divisors of the 10 kHz step rate for the Imu, joint-state and loads streams.
     """
 
-    def __init__(self, params, case, accel_decimation=10, joint_decimation=100):
+    def __init__(self, params, case, accel_decimation=10, joint_decimation=100, loads_decimation=LOADS_DECIMATION):
         self.sim = Simulator(params, case)
         self.accel_decimation = int(accel_decimation)
         self.joint_decimation = int(joint_decimation)
+        self.loads_decimation = int(loads_decimation)
         # Holds the cycle's first knot until a trajectory arrives, like simulate's.
         self.interpolator = SetpointInterpolator(DRIVE_NAMES, self.sim.hold_positions())
         self._dec_acc = Decimator(self.accel_decimation, 24)
         # q, qd and the drive efforts: the same filter per channel as simulate's
         # joint decimator (channels are filtered independently).
         self._dec_joint = Decimator(self.joint_decimation, 19 + 19 + 5)
+        self._dec_loads = Decimator(self.loads_decimation, 21 + 21)  # force then moment, joint by joint, x y z
         self.steps = 0
         self._n_acc = 0
         self._n_joint = 0
+        self._n_loads = 0
         self._out = None  # the kernel's output arrays of the last block, reused
 
     @property
@@ -129,6 +144,8 @@ class TwinStream:
         acc = self._dec_acc.process(np.concatenate([out["o_acc"].reshape(n, 12), out["o_angvel"].reshape(n, 12)],
                                                    axis=1))
         joint = self._dec_joint.process(np.concatenate([out["o_q"], out["o_qd"], out["o_drv"]], axis=1))
+        loads = self._dec_loads.process(np.concatenate([out["o_rf"].reshape(n, 21), out["o_rm"].reshape(n, 21)],
+                                                       axis=1))
         # Orientation is sampled at the acceleration instants: the steps (steps + i + 1)
         # that are multiples of the decimation, i.e. a slice from the first such i.
         first = -(self.steps + 1) % self.accel_decimation
@@ -137,8 +154,11 @@ class TwinStream:
         m, k = acc.shape[0], joint.shape[0]
         acc_t = DT_NS * self.accel_decimation * np.arange(self._n_acc + 1, self._n_acc + m + 1, dtype=np.int64)
         joint_t = DT_NS * self.joint_decimation * np.arange(self._n_joint + 1, self._n_joint + k + 1, dtype=np.int64)
+        loads_t = DT_NS * self.loads_decimation * np.arange(self._n_loads + 1, self._n_loads + loads.shape[0] + 1,
+                                                            dtype=np.int64)
         self._n_acc += m
         self._n_joint += k
+        self._n_loads += loads.shape[0]
         effort = np.zeros((k, 19))
         if k:  # most 4 ms blocks have no joint-rate sample
             effort[:, _EFFORT_COLUMNS] = joint[:, 38:43]
@@ -148,4 +168,5 @@ class TwinStream:
             angular_velocity={loc: acc[:, 12 + 3 * i:15 + 3 * i] for i, loc in enumerate(LOCATIONS)},
             orientation={loc: quat[:, i] for i, loc in enumerate(LOCATIONS)},
             joint_time_ns=joint_t, q=joint[:, :19], qd=joint[:, 19:38], effort=effort,
+            loads_time_ns=loads_t, force=loads[:, :21].reshape(-1, 7, 3), moment=loads[:, 21:].reshape(-1, 7, 3),
         )

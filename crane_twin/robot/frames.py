@@ -39,6 +39,7 @@ from crane_twin.cases import parse_case
 
 __all__ = [
     "ROOT", "Edge", "COORDINATE_NAMES", "BODY_FRAMES", "POINT_FRAMES", "FRAME_TREE", "STATIC_FRAMES",
+    "CRANE_JOINTS", "JOINT_LINK_FRAMES", "LOAD_TOPICS", "LOADS_TOPIC_PREFIX", "load_topic",
     "edges", "frame_tree", "static_frames", "link_transforms", "link_transforms_many", "world_transforms_many",
 ]
 
@@ -62,6 +63,23 @@ POINT_FRAMES = {
     "feet": ("crane/feet", "crane/column"),
 }
 LOG_FRAME = "crane/log"
+#: The seven crane joints (names of /crane/joint_states) and, for each, the frame of the
+#: link it carries: the wrench that link receives at its joint is given in that frame
+#: (its origin is on the joint axis, z along it), as /crane/loads/<joint> says.
+CRANE_JOINTS = COORDINATE_NAMES[6:13]
+JOINT_LINK_FRAMES = dict(zip(CRANE_JOINTS, BODY_FRAMES[1:8]))
+LOADS_TOPIC_PREFIX = "/crane/loads/"
+
+
+def load_topic(joint: str) -> str:
+    """Topic of a crane joint's wrench (``geometry_msgs/msg/WrenchStamped``): ``/crane/loads/<joint>``."""
+    if joint not in JOINT_LINK_FRAMES:
+        raise ValueError(f"{joint!r} is not a crane joint; allowed: {', '.join(CRANE_JOINTS)}")
+    return LOADS_TOPIC_PREFIX + joint
+
+
+#: ``/crane/loads/<joint>`` -> frame id of its messages, in joint order.
+LOAD_TOPICS = {load_topic(joint): frame for joint, frame in JOINT_LINK_FRAMES.items()}
 _HALF_PI = 0.5 * np.pi
 
 
