@@ -1,4 +1,4 @@
-"""Vectorised CDR decoding of stamped 3-vectors (IMU, accelerations).
+"""Vectorised CDR decoding of stamped 3-vectors (IMU, accelerations, wrenches).
 
 All messages of a topic are decoded together with numpy gathers instead of
 one Python object per message. The layout of the supported types in ROS 2
@@ -17,7 +17,8 @@ Body offsets [B]: ``sensor_msgs/msg/Imu`` orientation 0 (x, y, z, w),
 orientation_covariance 32, angular_velocity 104, angular_velocity_covariance
 128, linear_acceleration 200, linear_acceleration_covariance 224 (296 in all);
 ``geometry_msgs/msg/AccelStamped`` accel.linear 0, accel.angular 24;
-``geometry_msgs/msg/Vector3Stamped`` vector 0.
+``geometry_msgs/msg/Vector3Stamped`` vector 0; ``geometry_msgs/msg/WrenchStamped``
+wrench.force 0, wrench.torque 24.
 """
 from __future__ import annotations
 
@@ -28,6 +29,8 @@ import numpy as np
 from crane_twin.errors import BagError
 
 from .msgdefs import normalize_type_name
+
+__all__ = ["FIELDS", "SUPPORTED_TYPES", "Vectors", "read_vectors", "choose_time_base"]
 
 # type -> (body size [B], {field: (offset [B], count)}, default field)
 FIELDS: dict[str, tuple[int, dict[str, tuple[int, int]], str]] = {
@@ -41,8 +44,13 @@ FIELDS: dict[str, tuple[int, dict[str, tuple[int, int]], str]] = {
         "accel.angular": (24, 3),
     }, "accel.linear"),
     "geometry_msgs/msg/Vector3Stamped": (24, {"vector": (0, 3)}, "vector"),
+    "geometry_msgs/msg/WrenchStamped": (48, {
+        "wrench.force": (0, 3),
+        "wrench.torque": (24, 3),
+    }, "wrench.force"),
 }
-SUPPORTED_TYPES = tuple(FIELDS)
+#: The acceleration types (what ``crane-twin analyze`` reads as a location's signal).
+SUPPORTED_TYPES = tuple(t for t in FIELDS if t != "geometry_msgs/msg/WrenchStamped")
 
 
 class Vectors(NamedTuple):
@@ -105,7 +113,8 @@ def read_vectors(reader, topic: str, field: str | None = None) -> Vectors:
         Which vector: Imu ``linear_acceleration`` (default) [m/s²],
         ``angular_velocity`` [rad/s] or ``orientation`` (x, y, z, w; shape
         (N, 4)); AccelStamped ``accel.linear`` (default) [m/s²] or
-        ``accel.angular`` [rad/s²]; Vector3Stamped ``vector``.
+        ``accel.angular`` [rad/s²]; Vector3Stamped ``vector``; WrenchStamped
+        ``wrench.force`` (default) [N] or ``wrench.torque`` [N·m].
 
     Returns
     -------
@@ -158,3 +167,21 @@ def read_vectors(reader, topic: str, field: str | None = None) -> Vectors:
     if np.any(order != np.arange(order.size)):
         stamps_ns, log_ns, vals = stamps_ns[order], log_ns[order], vals[order]
     return Vectors(stamps_ns, log_ns, np.ascontiguousarray(vals))
+
+
+def choose_time_base(stamps_ns, log_ns):
+    """Header stamps if usable (all non-zero and strictly increasing), else log time.
+
+    Returns
+    -------
+    times_ns : ndarray (N,) int64
+    base : str
+        ``"header stamps"`` or ``"log time (...)"`` saying why.
+    """
+    if stamps_ns.size == 0:
+        return log_ns, "log time"
+    if np.any(stamps_ns <= 0):
+        return log_ns, "log time (header stamps are zero)"
+    if stamps_ns.size > 1 and np.any(np.diff(stamps_ns) <= 0):
+        return log_ns, "log time (header stamps not increasing)"
+    return stamps_ns, "header stamps"

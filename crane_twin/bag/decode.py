@@ -16,7 +16,8 @@ import numpy as np
 
 from crane_twin.errors import BagError
 
-__all__ = ["Transform", "decode_tf_message", "decode_joint_state", "decode_string"]
+__all__ = ["Transform", "decode_tf_message", "decode_joint_state", "decode_joint_state_arrays", "decode_string",
+           "decode_scalar", "SCALAR_TYPES"]
 
 NS = 1_000_000_000
 
@@ -102,6 +103,24 @@ def decode_joint_state(data: bytes):
     BagError
         Not CDR, shorter than its fields, or fewer positions than names.
     """
+    stamp, names, position, _velocity, _effort = decode_joint_state_arrays(data, ("position",))
+    return stamp, names, position
+
+
+def decode_joint_state_arrays(data: bytes, required=("position",)):
+    """``(stamp_ns, names, position, velocity, effort)`` of a serialized ``sensor_msgs/msg/JointState``.
+
+    Parameters
+    ----------
+    required : tuple of str
+        Arrays that must hold one value per name; the others may be empty
+        (the message's own rule: an unused array is left empty).
+
+    Raises
+    ------
+    BagError
+        Not CDR, shorter than its fields, or a required array of another length than the names.
+    """
     c = _Cursor(data, "sensor_msgs/msg/JointState")
     stamp = c.stamp_ns()
     c.string()  # frame_id
@@ -109,10 +128,36 @@ def decode_joint_state(data: bytes):
     if n > len(data) // 5:
         raise BagError(f"sensor_msgs/msg/JointState: {n} names cannot fit {len(data)} B")
     names = [c.string() for _ in range(n)]
-    m = c.u32()
-    if m != n:
-        raise BagError(f"sensor_msgs/msg/JointState: {m} positions for {n} names")
-    return stamp, names, np.array(c.f64s(m))
+    arrays = {}
+    for field in ("position", "velocity", "effort"):
+        try:
+            m = c.u32()
+            if m > len(data) // 8:
+                raise BagError(f"sensor_msgs/msg/JointState: {m} {field} values cannot fit {len(data)} B")
+            if field in required and m != n:
+                what = "positions" if field == "position" else f"{field} values"
+                raise BagError(f"sensor_msgs/msg/JointState: {m} {what} for {n} names")
+            arrays[field] = np.array(c.f64s(m))
+        except BagError:
+            if field in required:
+                raise
+            arrays[field] = np.zeros(0)  # an array nobody asked for may be damaged: the rest is not read
+            c.pos = len(data)
+    return stamp, names, arrays["position"], arrays["velocity"], arrays["effort"]
+
+
+#: Scalar messages of one numeric ``data`` field (``std_msgs/msg/Float64`` and its kin): struct format.
+SCALAR_TYPES = {"std_msgs/msg/Float64": "d", "std_msgs/msg/Float32": "f", "std_msgs/msg/Int64": "q",
+                "std_msgs/msg/Int32": "i", "std_msgs/msg/Int16": "h", "std_msgs/msg/Int8": "b",
+                "std_msgs/msg/UInt64": "Q", "std_msgs/msg/UInt32": "I", "std_msgs/msg/UInt16": "H",
+                "std_msgs/msg/UInt8": "B"}
+
+
+def decode_scalar(data: bytes, type_name: str) -> float:
+    """``data`` of a serialized scalar message of :data:`SCALAR_TYPES`, as a float."""
+    fmt = SCALAR_TYPES[type_name]
+    size = struct.calcsize(fmt)
+    return float(_Cursor(data, type_name)._take(fmt, size, size)[0])
 
 
 def decode_string(data: bytes) -> str:

@@ -18,6 +18,7 @@ SUBCOMMANDS = {
     "simulate": ("crane_twin.cli.simulate", "simulate one case in-process (no ROS)"),
     "run": ("crane_twin.cli.run", "run a case through the ROS 2 nodes and record MCAP"),
     "analyze": ("crane_twin.cli.analyze", "comfort report of one or more bags"),
+    "fatigue": ("crane_twin.cli.fatigue", "rainflow load spectra and damage-equivalent loads of a bag or simulate output"),
     "replay": ("crane_twin.cli.replay", "publish a bag's messages with their timing"),
     "study": ("crane_twin.cli.study", "run the paper's load-case study"),
     "urdf": ("crane_twin.cli.urdf", "write the crane's URDF for a load case"),

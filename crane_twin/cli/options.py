@@ -112,6 +112,8 @@ NUMBERS: dict[str, Number] = {
     "max_gap": Number(float, 0.0, 60.0, "s", False, "longest gap bridged by interpolation"),
     "window_start": Number(float, 0.0, _MAX_RECORD_S, "s", False, "start of the evaluated window"),
     "window_end": Number(float, 0.0, _MAX_RECORD_S, "s", True, "end of the evaluated window"),
+    # fatigue
+    "n_ref": Number(float, 0.0, 1e15, "", True, "reference number of cycles of the S-N curve (EN 13001-3-1: 2e6)"),
     # replay
     "playback_rate": Number(float, 1e-3, 1e3, "", False, "playback speed factor"),
     "start_offset": Number(float, 0.0, _MAX_RECORD_S, "s", False, "bag time skipped"),

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from crane_twin.bag import SUPPORTED_TYPES, open_bag, read_vectors
+from crane_twin.bag.cdr import choose_time_base
 from crane_twin.errors import BagError, ConfigError, SignalError
 from crane_twin.report.instant import recorded_report_instant
 from crane_twin.report.mapping import build_channels
@@ -85,24 +86,6 @@ def open_input(path):
         return open_bag(path)
     except BagError as error:
         raise BagError(f"{error}; give {BAG_FORMS}") from None
-
-
-def choose_time_base(stamps_ns, log_ns):
-    """Header stamps if usable (all non-zero and strictly increasing), else log time.
-
-    Returns
-    -------
-    times_ns : ndarray (N,) int64
-    base : str
-        ``"header stamps"`` or ``"log time (...)"`` saying why.
-    """
-    if stamps_ns.size == 0:
-        return log_ns, "log time"
-    if np.any(stamps_ns <= 0):
-        return log_ns, "log time (header stamps are zero)"
-    if stamps_ns.size > 1 and np.any(np.diff(stamps_ns) <= 0):
-        return log_ns, "log time (header stamps not increasing)"
-    return stamps_ns, "header stamps"
 
 
 def read_locations(reader, channels):

@@ -158,3 +158,63 @@ def plot_study(path, names, sv_rms, sv_vdv, t15_s):
     bottom.set_xticks(x, names, rotation=60, ha="right", fontsize=8)
     fig.suptitle("SV_RMS, SV_VDV and T15 across load cases (paper Fig. 11)")
     fig.savefig(path)
+
+
+def _load_panels(keys, units):
+    """Panels of a topic's load signals: one per unit (forces, moments, ...), keys in order."""
+    panels = {}
+    for key in keys:
+        panels.setdefault(units[key], []).append(key)
+    return list(panels.items())
+
+
+def plot_load_histories(path, topic, signals):
+    """Time histories of one topic's load signals, one panel per unit.
+
+    Parameters
+    ----------
+    path : path-like
+        PNG to write.
+    topic : str
+    signals : sequence of LoadSignal
+        The topic's signals (``time_s`` [s], ``values`` in ``unit``).
+    """
+    by_key = {s.key: s for s in signals}
+    panels = _load_panels(list(by_key), {k: s.unit for k, s in by_key.items()})
+    fig = Figure(figsize=(9, 2.2 + 2.3 * len(panels)), dpi=_DPI, layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    for ax, (unit, keys) in zip(axes, panels):
+        for key in keys:
+            ax.plot(by_key[key].time_s, by_key[key].values, lw=0.7, label=by_key[key].field)
+        ax.set_ylabel(f"[{unit}]" if unit else "[as recorded]")
+        ax.grid(True, lw=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=4)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"{topic}: load time histories")
+    fig.savefig(path)
+
+
+def plot_load_spectra(path, topic, entries):
+    """Load spectra (cycles per range bin, log scale) of one topic's signals, one panel per unit.
+
+    Parameters
+    ----------
+    path : path-like
+    topic : str
+    entries : {key: fatigue.json signal entry}
+    """
+    panels = _load_panels(list(entries), {k: e["unit"] for k, e in entries.items()})
+    fig = Figure(figsize=(9, 2.2 + 2.3 * len(panels)), dpi=_DPI, layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(panels), 1))
+    for ax, (unit, keys) in zip(axes, panels):
+        for key in keys:
+            edges = np.asarray(entries[key]["spectrum"]["range_edges"])
+            cycles = np.asarray(entries[key]["spectrum"]["cycles"])
+            ax.stairs(np.where(cycles > 0, cycles, np.nan), edges, label=entries[key]["field"] or key, lw=1.0)
+        ax.set_yscale("log")
+        ax.set_xlabel(f"range [{unit}]" if unit else "range [as recorded]")
+        ax.set_ylabel("cycles")
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=4)
+    fig.suptitle(f"{topic}: load spectra (rainflow, ASTM E1049-85)")
+    fig.savefig(path)

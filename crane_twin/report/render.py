@@ -216,12 +216,21 @@ def render_html(report, title, plots=(), directory=None):
     if health:
         parts.append("<h2>Health guidance (ISO 2631-1 Annex B)</h2><ul>"
                      + "".join(f"<li><b>{esc(k)}</b>: {esc(str(v))}</li>" for k, v in health) + "</ul>")
-    if plots:
-        parts.append("<h2>Plots</h2>")
-        for caption, name in plots:
-            data = base64.b64encode((Path(directory) / name).read_bytes()).decode("ascii")
-            parts.append(f"<h3>{esc(caption)}</h3><img alt='{esc(caption)}' src='data:image/png;base64,{data}'>")
+    parts.append(html_figures(plots, directory))
     parts.append("</body></html>\n")
+    return "".join(parts)
+
+
+def html_figures(plots, directory):
+    """A "Plots" section with each PNG of ``plots`` (caption, filename in ``directory``) embedded
+    as a data URI, so the page is one self-contained file; "" without plots."""
+    if not plots:
+        return ""
+    parts = ["<h2>Plots</h2>"]
+    for caption, name in plots:
+        data = base64.b64encode((Path(directory) / name).read_bytes()).decode("ascii")
+        parts.append(f"<h3>{html.escape(caption)}</h3><img alt='{html.escape(caption)}' "
+                     f"src='data:image/png;base64,{data}'>")
     return "".join(parts)
 
 
@@ -275,4 +284,5 @@ def write_report(directory, report, title, plots=()):
     return paths
 
 
-__all__ = ["format_number", "index_table", "render_markdown", "render_html", "to_json", "write_report"]
+__all__ = ["format_number", "index_table", "render_markdown", "render_html", "html_figures", "to_json",
+           "write_report"]

@@ -1,0 +1,127 @@
+"""Write a fatigue evaluation as fatigue.json, fatigue.md and a self-contained fatigue.html.
+
+The dict is :func:`crane_twin.fatigue.evaluate_signals`'s (schema
+``crane_twin.fatigue/1``). Markdown and HTML show one table row per signal
+(cycles, largest range, DEL per slope, the stress-history parameter where a
+reference range was given) and, per topic, the load spectra and the time
+histories as PNGs, which the HTML embeds (:func:`crane_twin.report.render.render_html`'s way).
+"""
+from __future__ import annotations
+
+import html
+import re
+from pathlib import Path
+
+from crane_twin.report import plots
+from crane_twin.report.render import _CSS, _html_table, _markdown_table, format_number, html_figures, to_json
+
+__all__ = ["fatigue_table", "render_fatigue_markdown", "render_fatigue_html", "write_fatigue", "summary_line"]
+
+
+def fatigue_table(result):
+    """(header, rows) of the per-signal figures."""
+    keys = [f"{m:g}" for m in result["slopes"]]
+    with_s = any(e["stress_history"] for e in result["signals"].values())
+    header = ["signal", "unit", "cycles", "range max"] + [f"DEL_{k}" for k in keys]
+    header += [f"s_{k}" for k in keys] if with_s else []
+    rows = []
+    for key, e in result["signals"].items():
+        row = [key + (f" ({e['name']})" if e.get("name") else ""), e["unit"] or "–", format_number(e["cycles"]),
+               format_number(e["range_max"])] + [format_number(e["del"][k]) for k in keys]
+        if with_s:
+            s = e["stress_history"]
+            row += [format_number(s["s"][k]) if s else "–" for k in keys]
+        rows.append(row)
+    return header, rows
+
+
+def _facts(result):
+    src = result.get("source") or {}
+    facts = [("source", f"{src.get('path', '?')} ({src.get('kind', '?')})"),
+             ("counting", f"{result['counting']['method']} with {result['counting']['library']}"),
+             ("residual", result["counting"]["residual"]),
+             ("DEL", f"{result['del_definition']}, N_ref = {result['n_ref']:g}"),
+             ("signals", str(len(result["signals"])))]
+    if any(e["stress_history"] for e in result["signals"].values()):
+        facts.append(("stress-history parameter", "EN 13001-3-1: s_m = sum n_i (S_i / S_ref)^m / N_ref "
+                                                  "for the record as given (it scales with its repetitions)"))
+    return facts
+
+
+def _plot_name(kind, topic):
+    return f"{kind}_{re.sub(r'[^A-Za-z0-9]+', '_', topic).strip('_') or 'topic'}.png"
+
+
+def write_plots(directory, result, signals):
+    """Per topic a spectra and a time-history PNG; returns ``[(caption, filename)]``."""
+    figures = []
+    by_topic = {}
+    for signal in signals:
+        by_topic.setdefault(signal.topic, []).append(signal)
+    for topic, group in by_topic.items():
+        name = _plot_name("spectrum", topic)
+        plots.plot_load_spectra(Path(directory) / name, topic, {s.key: result["signals"][s.key] for s in group})
+        figures.append((f"{topic}: load spectra", name))
+        name = _plot_name("loads", topic)
+        plots.plot_load_histories(Path(directory) / name, topic, group)
+        figures.append((f"{topic}: time histories", name))
+    return figures
+
+
+def render_fatigue_markdown(result, title, figures=()):
+    """fatigue.md text."""
+    out = [f"# {title}", ""] + [f"- **{k}**: {v}" for k, v in _facts(result)]
+    if result.get("notes"):
+        out += ["", "## Notes", ""] + [f"- {n}" for n in result["notes"]]
+    out += ["", "## Load cycles and damage-equivalent ranges", ""]
+    out.append(_markdown_table(*fatigue_table(result)))
+    if figures:
+        out += ["", "## Plots", ""]
+        for caption, name in figures:
+            out += [f"### {caption}", "", f"![{caption}]({name})", ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def render_fatigue_html(result, title, figures=(), directory=None):
+    """Self-contained fatigue.html: fatigue.md's content with the PNGs embedded."""
+    esc = html.escape
+    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title>",
+             f"<style>{_CSS}</style></head><body><h1>{esc(title)}</h1><ul>"]
+    parts += [f"<li><b>{esc(k)}</b>: {esc(str(v))}</li>" for k, v in _facts(result)]
+    parts.append("</ul>")
+    if result.get("notes"):
+        parts.append("<h2>Notes</h2><ul>" + "".join(f"<li>{esc(n)}</li>" for n in result["notes"]) + "</ul>")
+    parts.append("<h2>Load cycles and damage-equivalent ranges</h2>")
+    parts.append(_html_table(*fatigue_table(result)))
+    parts.append(html_figures(figures, directory))
+    parts.append("</body></html>\n")
+    return "".join(parts)
+
+
+def write_fatigue(directory, result, signals, title=None, with_plots=True):
+    """Write fatigue.json, fatigue.md, fatigue.html (and the PNGs) into ``directory``.
+
+    Returns
+    -------
+    list of Path
+        Every file written.
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    title = title or f"Fatigue: {Path((result.get('source') or {}).get('path', '')).name or 'loads'}"
+    figures = write_plots(directory, result, signals) if with_plots else []
+    paths = [directory / name for _caption, name in figures]
+    files = [directory / "fatigue.json", directory / "fatigue.md", directory / "fatigue.html"]
+    files[0].write_text(to_json(result), encoding="utf-8")
+    files[1].write_text(render_fatigue_markdown(result, title, figures), encoding="utf-8")
+    files[2].write_text(render_fatigue_html(result, title, figures, directory), encoding="utf-8")
+    return paths + files
+
+
+def summary_line(result, key_filter=None):
+    """One line of the largest DELs (for the CLI): ``<key>: DEL_3 ..., DEL_5 ...``, up to three signals."""
+    entries = [(k, e) for k, e in result["signals"].items() if key_filter is None or key_filter(k)]
+    first = f"{result['slopes'][0]:g}"
+    entries.sort(key=lambda item: -item[1]["del"][first])
+    return "; ".join(f"{k}: " + ", ".join(f"DEL_{m} {format_number(v)} {e['unit']}".rstrip() for m, v in e["del"].items())
+                     for k, e in entries[:3])
