@@ -12,7 +12,14 @@ comfort:
   the column frame's axes (x fore-aft, y lateral, z vertical), whole run;
 - ``drive_max_<drive>`` [N·m | N]: the largest |drive torque / force|;
 - ``friction_energy`` [J]: the energy the seven joints' friction dissipates,
-  the integral of sum |friction · joint rate| over the run.
+  the integral of sum |friction · joint rate| over the run;
+- per crane joint j (``psi_c1`` .. ``psi_c7``, :data:`LOAD_COLUMNS`): the
+  peak joint force ``force_max_<j>`` [N] and moment ``moment_max_<j>``
+  [N·m] (magnitudes), and the damage-equivalent ranges (rainflow, ASTM
+  E1049-85, N_ref = 2e6, :mod:`crane_twin.fatigue`) of the force magnitude,
+  ``del_m3_<j>``, ``del_m5_<j>`` [N], and of the bending moment |M_xy|,
+  ``del_m3_bending_<j>``, ``del_m5_bending_<j>`` [N·m], over the whole run,
+  from the 200 Hz loads stream (:mod:`crane_twin.model.loads`).
 
 All three come from the 100 Hz joint stream that :func:`simulate` returns
 (anti-aliased at 40 Hz); the simulator keeps no full-rate history. The seat's
@@ -38,9 +45,12 @@ from crane_twin.cycle import CYCLE_END_S, DRIVE_NAMES, RUN_DURATION_S
 from crane_twin.design.specs import parse_factor
 from crane_twin.design.variants import apply_assignments, check_path, resolve_variant, variant_case
 from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.fatigue.rainflow import CycleError, count_cycles, damage_equivalent_range
+from crane_twin.model.loads import bending_moment, force_magnitude
+from crane_twin.robot.frames import CRANE_JOINTS
 
 __all__ = ["VariantTask", "evaluate_variant", "task_key", "comfort_report", "engineering_figures",
-           "INDEX_COLUMNS", "TIMING_COLUMNS", "DEFAULT_STEP_NS"]
+           "load_figures", "INDEX_COLUMNS", "LOAD_COLUMNS", "TIMING_COLUMNS", "DEFAULT_STEP_NS"]
 
 #: The simulator's RK4 step [ns] (crane_twin.model.simulator.DT_NS; not imported
 #: here so that building tasks does not load the compiled kernel).
@@ -53,7 +63,19 @@ def _index_columns():
     cols += [f"pv_rms.{loc}" for loc in COMFORT_LOCATIONS] + [f"pv_vdv.{loc}" for loc in COMFORT_LOCATIONS]
     cols += ["seat_travel_x", "seat_travel_y", "seat_travel_z"]
     cols += [f"drive_max_{name}" for name in DRIVE_NAMES] + ["friction_energy"]
-    return cols
+    return cols + list(LOAD_COLUMNS)
+
+
+def _load_columns():
+    cols = []
+    for joint in CRANE_JOINTS:
+        cols += [f"force_max_{joint}", f"moment_max_{joint}", f"del_m3_{joint}", f"del_m5_{joint}",
+                 f"del_m3_bending_{joint}", f"del_m5_bending_{joint}"]
+    return tuple(cols)
+
+
+#: The joint-load columns of a row (module docstring), joint by joint.
+LOAD_COLUMNS = _load_columns()
 
 
 #: Result columns of an evaluated row, in order (numbers except comfort_class).
@@ -129,7 +151,7 @@ def varied_values(task: VariantTask, raw=None) -> dict:
     out = {}
     for path, value in task.assignments.items():
         target = check_path(path)
-        if target.is_case:
+        if target.is_case or target.is_choice:
             out[target.path] = value
         elif target.scalar:
             node = raw
@@ -208,10 +230,33 @@ def engineering_figures(result, params, case, rest_q=None) -> dict:
     return out
 
 
+def _del(history, m):
+    """DEL_m [unit of history] of one load history; None when it holds no cycle (a joint at rest)."""
+    try:
+        return damage_equivalent_range(count_cycles(history), m)
+    except CycleError:
+        return None
+
+
+def load_figures(result) -> dict:
+    """The :data:`LOAD_COLUMNS` of a :class:`SimulationResult` (module docstring)."""
+    force = force_magnitude(result.reaction_force)
+    moment = force_magnitude(result.reaction_moment)
+    bending = bending_moment(result.reaction_moment)
+    out = {}
+    for j, joint in enumerate(CRANE_JOINTS):
+        out[f"force_max_{joint}"] = float(force[:, j].max())
+        out[f"moment_max_{joint}"] = float(moment[:, j].max())
+        for m in (3, 5):
+            out[f"del_m{m}_{joint}"] = _del(force[:, j], m)
+            out[f"del_m{m}_bending_{joint}"] = _del(bending[:, j], m)
+    return out
+
+
 def _simulate(params, case, task):
     from crane_twin.model.simulator import simulate
 
-    return simulate(params, case, duration_s=task.duration_s, step_ns=task.step_ns)
+    return simulate(params, case, duration_s=task.duration_s, step_ns=task.step_ns, support_forces=False)
 
 
 def _number(x):
@@ -261,7 +306,7 @@ def evaluate_variant(task: VariantTask) -> dict:
     try:
         result = _simulate(params, case, task)
         report = comfort_report(result)
-        figures = engineering_figures(result, params, case)
+        figures = {**engineering_figures(result, params, case), **load_figures(result)}
         if task.check_convergence:
             row.update(_convergence(params, case, task, report))
     except CraneTwinError as error:  # diverged, or a record the evaluator refuses

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from crane_twin.design.record import INDEX_COLUMNS
+from crane_twin.design.record import INDEX_COLUMNS, LOAD_COLUMNS
+from crane_twin.robot.frames import CRANE_JOINTS
 from crane_twin.design.store import atomic_write_text
 from crane_twin.errors import ConfigError
 from crane_twin.outputs import staged_directory
@@ -32,6 +33,10 @@ __all__ = ["NUMERIC_INDICES", "MAXIMISED", "check_objectives", "pareto_front", "
 
 #: Numeric result columns (everything a plot or an objective can use).
 NUMERIC_INDICES = tuple(c for c in INDEX_COLUMNS if c != "comfort_class")
+#: The indices plotted against each axis: all but the joint peaks and the DEL_5 / bending DELs
+#: (42 more panels; every one is in results.csv), keeping each joint's DEL_3 of its force.
+PLOTTED_INDICES = tuple(c for c in NUMERIC_INDICES if c not in LOAD_COLUMNS) + tuple(
+    f"del_m3_{joint}" for joint in CRANE_JOINTS)
 #: Objectives where larger is better.
 MAXIMISED = frozenset({"t15"})
 #: Rows listed in the report's table (all are in results.csv).
@@ -121,7 +126,7 @@ def plot_axis(path, rows, axis, others=(), lines=True):
     from matplotlib.figure import Figure
 
     ok = [r for r in rows if r.get("status") == "ok" and r.get(axis.column) is not None]
-    names = NUMERIC_INDICES
+    names = PLOTTED_INDICES
     ncol = 4
     nrow = math.ceil(len(names) / ncol)
     fig = Figure(figsize=(3.6 * ncol, 2.2 * nrow))
