@@ -117,3 +117,22 @@ cycle:
   telescope_times: {value: [5.0, 9.0], unit: s, origin: "paper sec. 3.1 (from 5 s to minimum length at 9 s)"}
   rotator: {value: 0.0, unit: rad, origin: "estimate: grapple rotator held"}
   end_time: {value: 13.0, unit: s, origin: "paper sec. 3.1 and eq. 4.1 (t = 13 s)"}
+  # Drive functions (crane_twin/drives.py): each motion's velocity-profile family, the S-curve's
+  # jerk limit (used when shape is s_curve; >= 32 distance / duration^3) and a time scaling.
+  profile:
+    slew:
+      shape: {value: quintic, unit: "-", origin: "paper sec. 3.1 cycle: rest-to-rest quintics"}
+      jerk: {value: 0.6, unit: rad/s^3, origin: "estimate: twice the S-curve minimum 0.29 rad/s^3 of 180 deg in 7 s"}
+      time_scale: {value: 1.0, unit: "-", origin: "paper sec. 3.1 timing"}
+    lift:
+      shape: {value: quintic, unit: "-", origin: "paper sec. 3.1 cycle: rest-to-rest quintics"}
+      jerk: {value: 5.0, unit: rad/s^3, origin: "estimate: twice the S-curve minimum 2.5 rad/s^3 of 15 deg in 1.5 s"}
+      time_scale: {value: 1.0, unit: "-", origin: "paper sec. 3.1 timing"}
+    lower:
+      shape: {value: quintic, unit: "-", origin: "paper sec. 3.1 cycle: rest-to-rest quintics"}
+      jerk: {value: 1.2, unit: rad/s^3, origin: "estimate: twice the S-curve minimum 0.54 rad/s^3 of 15 deg in 2.5 s"}
+      time_scale: {value: 1.0, unit: "-", origin: "paper sec. 3.1 timing"}
+    telescope:
+      shape: {value: quintic, unit: "-", origin: "paper sec. 3.1 cycle: rest-to-rest quintics"}
+      jerk: {value: 1.6, unit: m/s^3, origin: "estimate: twice the S-curve minimum 0.8 m/s^3 of 1.6 m in 4 s"}
+      time_scale: {value: 1.0, unit: "-", origin: "paper sec. 3.1 timing"}

@@ -6,7 +6,10 @@ from 5 s to its minimum length at 9 s; the jib lowers the load by 13 s. Every
 motion is a rest-to-rest quintic (or, for the slew, two quintics joined at
 the 90° knot with a chosen velocity and zero acceleration), so the setpoints
 are acceleration-continuous. The empty-grab cases (E) run the same functions
-in reverse order: q_E(t) = q_F(T - t), T = ``cycle.end_time``.
+in reverse order: q_E(t) = q_F(T - t), T = ``cycle.end_time``. Each motion's
+drive function (its velocity profile's shape and a time scaling) is chosen by
+``cycle.profile.<motion>`` (:mod:`crane_twin.drives`); the defaults are the
+quintics above.
 """
 from __future__ import annotations
 
@@ -15,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crane_twin.cases import parse_case
+from crane_twin.drives import shaped_knots
 from crane_twin.setpoints import SetpointInterpolator, quintic_hermite
 
 __all__ = ["DRIVE_NAMES", "DRIVE_JOINT_INDEX", "DriveTrajectory", "operating_cycle", "drive_setpoints"]
@@ -59,18 +63,22 @@ class DriveTrajectory:
 
 
 def _joint_knots(cyc):
-    """Each drive's own knots: list of (t [s], pos, vel, acc)."""
+    """Each drive's own knots: list of (t [s], pos, vel, acc), each motion under its drive function
+    (``cycle.profile``, :mod:`crane_twin.drives`)."""
     slew0, slew1 = cyc["slew"]
     ts = cyc["slew_times"]
     lift, lower = cyc["lift_times"], cyc["lower_times"]
     jib0, jib1 = cyc["jib"]
     tel0, tel1 = cyc["telescope"]
     tt = cyc["telescope_times"]
+    slew = [(ts[0], slew0, 0.0, 0.0), (ts[1], 0.5 * (slew0 + slew1), cyc["slew_mid_velocity"], 0.0),
+            (ts[2], slew1, 0.0, 0.0)]
     return [
-        [(ts[0], slew0, 0.0, 0.0), (ts[1], 0.5 * (slew0 + slew1), cyc["slew_mid_velocity"], 0.0), (ts[2], slew1, 0.0, 0.0)],
+        shaped_knots(cyc, "slew", slew),
         [(0.0, cyc["boom"], 0.0, 0.0)],
-        [(lift[0], jib0, 0.0, 0.0), (lift[1], jib1, 0.0, 0.0), (lower[0], jib1, 0.0, 0.0), (lower[1], jib0, 0.0, 0.0)],
-        [(tt[0], tel0, 0.0, 0.0), (tt[1], tel1, 0.0, 0.0)],
+        shaped_knots(cyc, "lift", [(lift[0], jib0, 0.0, 0.0), (lift[1], jib1, 0.0, 0.0)])
+        + shaped_knots(cyc, "lower", [(lower[0], jib1, 0.0, 0.0), (lower[1], jib0, 0.0, 0.0)]),
+        shaped_knots(cyc, "telescope", [(tt[0], tel0, 0.0, 0.0), (tt[1], tel1, 0.0, 0.0)]),
         [(0.0, cyc["rotator"], 0.0, 0.0)],
     ]
 
@@ -117,7 +125,10 @@ def operating_cycle(case, params) -> DriveTrajectory:
     end = cyc["end_time"]
     per_joint = _joint_knots(cyc)
     times = sorted({0.0, end} | {k[0] for knots in per_joint for k in knots})
-    t = np.array(times)
+    # The knots are evaluated at their whole-ns times, the times they are sent with: an S-curve's
+    # segment ends fall between ns, and values of the exact time at the rounded one would put a
+    # step of up to 1e-3 rad/s² into a knot interval of a few ms.
+    t = np.unique(np.rint(np.array(times) * NS)) / NS
     values = [_eval_joint(knots, t) for knots in per_joint]
     pos = np.stack([v[0] for v in values], axis=1)
     vel = np.stack([v[1] for v in values], axis=1)

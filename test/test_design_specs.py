@@ -49,8 +49,12 @@ def test_unknown_path_lists_the_nearest():
         check_path("cycle.slew_mid_velocty")
     with pytest.raises(ConfigError, match=r"index 3 out of range .* \(0 to 2"):
         check_path("seat.support_stiffness[3]")
-    with pytest.raises(ConfigError, match="not numeric"):
-        check_path("friction.reading")
+    # a choice leaf is varied over its choices (as a case axis), with no index
+    assert check_path("friction.reading").is_choice
+    with pytest.raises(ConfigError, match="takes no index"):
+        check_path("friction.reading[0]")
+    with pytest.raises(ConfigError, match="allowed: force, coefficient"):
+        parse_vary("friction.reading=torque")
     assert check_path("seat.inertia[0,1]").path == "seat.inertia[0][1]"
 
 

@@ -105,6 +105,9 @@ def parse_bound(text: str, base_raw: dict) -> Bound:
     if axis.target.is_case:
         raise ConfigError(f"--vary {text!r}: {axis.path} is a case axis, not a number to optimise; "
                           f"choose the cases with --cases (or compare them with crane-twin sweep)")
+    if axis.target.is_choice:
+        raise ConfigError(f"--vary {text!r}: {axis.path} is a choice ({', '.join(axis.choices)}), not a number to "
+                          f"optimise; compare the choices with crane-twin sweep, or set one in --config")
     spec = axis.spec
     if not spec.is_range or spec.count is not None:
         raise ConfigError(f"--vary {text!r}: optimize searches a continuous range; expected {form} "

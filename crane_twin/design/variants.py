@@ -13,7 +13,8 @@ A variant is a mapping ``{path: value}``. A path names
 
 A value is a number, or a factor of the file's value as the string ``"x0.5"``;
 a factor on a whole array leaf scales every element, a plain number must
-name one element. The changed tree goes through
+name one element. A choice leaf (``cycle.profile.slew.shape``: ``quintic``,
+``s_curve``) takes a list of its choices, as a case axis does. The changed tree goes through
 :func:`crane_twin.model.parameters.parameters_from_dict`, the validation of
 the file itself, so a variant is valid exactly when the equivalent file is.
 """
@@ -47,7 +48,7 @@ CASE_AXES = {
 
 _PATH = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)((?:\[[^\]]*\])*)$")
 _HELP = ("a numeric leaf of config/crane.yaml by its dotted path (seat.support_stiffness), one element "
-         "as path[i], or a case axis (" + ", ".join(CASE_AXES) + ")")
+         "as path[i], a choice leaf (cycle.profile.slew.shape), or a case axis (" + ", ".join(CASE_AXES) + ")")
 
 
 def _leaves(schema, prefix=""):
@@ -59,8 +60,8 @@ def _leaves(schema, prefix=""):
             yield key, spec
 
 
-#: Dotted path -> shape of every numeric leaf of the schema (string leaves such as
-#: ``friction.reading`` are choices, not numbers, and cannot be varied).
+#: Dotted path -> shape of every numeric leaf of the schema; choice leaves (``friction.reading``,
+#: ``cycle.profile.*.shape``) are in ``_STRINGS`` with their choices.
 _NUMERIC = {key: spec[0] for key, spec in _leaves(SCHEMA) if not (spec[0] and isinstance(spec[0][0], str))}
 _STRINGS = {key: spec[0] for key, spec in _leaves(SCHEMA) if spec[0] and isinstance(spec[0][0], str)}
 
@@ -84,13 +85,18 @@ class Target:
         return self.leaf in CASE_AXES
 
     @property
+    def is_choice(self) -> bool:
+        """A choice (string) leaf of the file, varied over a list of its choices."""
+        return self.leaf in _STRINGS
+
+    @property
     def scalar(self) -> bool:
         """The target is one number (a scalar leaf or one element)."""
         return len(self.index) == len(self.shape)
 
 
 def _nearest(name):
-    pool = list(_NUMERIC) + list(CASE_AXES)
+    pool = list(_NUMERIC) + list(_STRINGS) + list(CASE_AXES)
     near = difflib.get_close_matches(name, pool, n=4, cutoff=0.5)
     if not near:  # a section name, or far off: the leaves of the closest section
         section = difflib.get_close_matches(name.split(".")[0], sorted({p.split(".")[0] for p in pool}), n=1, cutoff=0.4)
@@ -105,7 +111,7 @@ def check_path(path: str) -> Target:
     ------
     ConfigError
         Unknown path (the message lists the nearest valid ones), an index on a
-        case axis or a scalar, an index out of range, or a non-numeric leaf.
+        case axis, a choice leaf or a scalar, or an index out of range.
     """
     text = str(path).strip()
     match = _PATH.match(text)
@@ -113,8 +119,9 @@ def check_path(path: str) -> Target:
         raise ConfigError(f"path {text!r} is not a dotted path; a path is {_HELP}")
     leaf, brackets = match.groups()
     if leaf in _STRINGS:
-        raise ConfigError(f"{leaf} is not numeric (one of {', '.join(_STRINGS[leaf])}) and cannot be varied; "
-                          f"make a parameter file for each")
+        if brackets:
+            raise ConfigError(f"{leaf} is a choice ({', '.join(_STRINGS[leaf])}) and takes no index")
+        return Target(leaf, leaf)
     if leaf not in _NUMERIC and leaf not in CASE_AXES:
         near = _nearest(leaf)
         hint = f"; nearest valid paths: {', '.join(near)}" if near else ""
@@ -149,9 +156,9 @@ class VaryAxis:
     target : Target
         The checked path.
     spec : Spec or None
-        The parsed SPEC of a parameter axis (None for a case axis).
+        The parsed SPEC of a numeric parameter axis (None for a case axis or a choice leaf).
     choices : tuple
-        A case axis's canonical values (empty for a parameter axis).
+        A case axis's canonical values or a choice leaf's chosen values (empty for a numeric axis).
     """
 
     target: Target
@@ -214,6 +221,14 @@ def parse_vary(text: str) -> VaryAxis:
     target = check_path(path)
     if target.is_case:
         return VaryAxis(target, choices=_case_choices(target, spec_text))
+    if target.is_choice:
+        allowed = _STRINGS[target.leaf]
+        chosen = tuple(dict.fromkeys(v.strip() for v in spec_text.split(",")))
+        bad = [v for v in chosen if v not in allowed]
+        if bad:
+            raise ConfigError(f"--vary {text}: {bad[0]!r} is not a choice of {target.leaf}; allowed: "
+                              f"{', '.join(allowed)} (a list, e.g. {target.leaf}={','.join(allowed)})")
+        return VaryAxis(target, choices=chosen)
     spec = parse_spec(spec_text)
     if not spec.factor and not target.scalar:
         shape = target.shape[len(target.index):]
@@ -226,6 +241,11 @@ def _set(raw, target, value):
     node = raw
     for part in target.leaf.split("."):
         node = node[part]
+    if target.is_choice:
+        if value not in _STRINGS[target.leaf]:
+            raise ConfigError(f"{target.path}: {value!r} is not allowed; choices: {', '.join(_STRINGS[target.leaf])}")
+        node["value"] = value
+        return
     current = np.array(node["value"], dtype=float)
     factor = parse_factor(value) if isinstance(value, str) else None
     if isinstance(value, str) and factor is None:

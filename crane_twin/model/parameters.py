@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from crane_twin.drives import motion_distance, motion_spans, s_curve_min_jerk
 from crane_twin.errors import ConfigError
 from crane_twin.safeyaml import load_yaml_file
 
@@ -24,6 +25,9 @@ __all__ = ["CraneParameters", "load_parameters", "default_config_path", "SCHEMA"
 
 INF = math.inf
 _INERTIA = ((3, 3), "kg*m^2", -INF, INF, "inertia")  # products of inertia may be negative
+#: Velocity-profile families of a motion (crane_twin.cycle): the quintic of the paper's
+#: cycle, or a jerk-limited S-curve.
+PROFILE_SHAPES = ("quintic", "s_curve")
 
 
 def _body(mass_max):
@@ -95,6 +99,17 @@ SCHEMA = {
         "telescope_times": ((2,), "s", 0.0, 1000.0, "increasing"),
         "rotator": ((), "rad", -10.0, 10.0, None),
         "end_time": ((), "s", 0.0, 1000.0, "positive"),
+        # Drive functions of the four motions (crane_twin.cycle): the velocity profile's shape
+        # family, the S-curve's jerk limit and a time scaling of the motion about its start.
+        "profile": {
+            motion: {
+                "shape": (PROFILE_SHAPES, "-"),
+                "jerk": ((), jerk_unit, 0.0, 1e4, "positive"),
+                "time_scale": ((), "-", 0.2, 5.0, "positive"),
+            }
+            for motion, jerk_unit in (("slew", "rad/s^3"), ("lift", "rad/s^3"), ("lower", "rad/s^3"),
+                                      ("telescope", "m/s^3"))
+        },
     },
 }
 
@@ -195,10 +210,23 @@ def _cross_checks(values):
     for z in cyc["telescope"]:
         if not lo - 1e-12 <= z <= hi + 1e-12:
             raise ConfigError(f"cycle.telescope: {z} m outside the telescope's range [{lo:g}, {hi:g}] m (links.jib_length + links.telescope_stroke)")
-    if cyc["telescope_times"][1] > cyc["end_time"] or cyc["lower_times"][1] > cyc["end_time"]:
-        raise ConfigError(f"cycle: every motion must end by cycle.end_time = {cyc['end_time']:g} s")
-    if cyc["lift_times"][1] > cyc["lower_times"][0]:
-        raise ConfigError("cycle.lower_times: lowering must start after the lift ends (cycle.lift_times)")
+    spans = motion_spans(cyc)
+    late = [m for m, (t0, t1) in spans.items() if t1 > cyc["end_time"] + 1e-12]
+    if late:
+        m = late[0]
+        raise ConfigError(f"cycle: every motion must end by cycle.end_time = {cyc['end_time']:g} s; the {m} ends at "
+                          f"{spans[m][1]:g} s (its times x cycle.profile.{m}.time_scale "
+                          f"{cyc['profile'][m]['time_scale']:g})")
+    if spans["lift"][1] > spans["lower"][0]:
+        raise ConfigError(f"cycle.lower_times: lowering must start after the lift ends (cycle.lift_times, "
+                          f"x cycle.profile.lift.time_scale: {spans['lift'][1]:g} s)")
+    for motion, (t0, t1) in spans.items():
+        prof = cyc["profile"][motion]
+        need = s_curve_min_jerk(motion_distance(cyc, motion), t1 - t0)
+        if prof["shape"] == "s_curve" and prof["jerk"] < need * (1 - 1e-12):
+            raise ConfigError(f"cycle.profile.{motion}.jerk: {prof['jerk']:g} is too low for an S-curve of the {motion} "
+                              f"({motion_distance(cyc, motion):g} in {t1 - t0:g} s); allowed [{need:.4g}, 1e4] "
+                              f"(32 distance / duration^3, the triangular-acceleration S-curve)")
     for s in (1, 2):
         if np.any(values["friction"][f"set{s}_mu_s"] < values["friction"][f"set{s}_mu_k"]):
             raise ConfigError(f"friction.set{s}_mu_s: static coefficients must be >= the kinetic ones (friction.set{s}_mu_k)")
