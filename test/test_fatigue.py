@@ -225,3 +225,53 @@ def test_a_bag_without_load_topics_is_refused(tmp_path, capsys):
     out.mkdir()
     (out / "keep.txt").write_text("mine")
     _refused(capsys, ["fatigue", str(bag), "--out", str(out)], out, "holds no load topic")
+
+
+def vector3_cdr(stamp_ns, v):
+    V3S = TYPESTORE.types["geometry_msgs/msg/Vector3Stamped"]
+    H = TYPESTORE.types["std_msgs/msg/Header"]
+    T = TYPESTORE.types["builtin_interfaces/msg/Time"]
+    V = TYPESTORE.types["geometry_msgs/msg/Vector3"]
+    msg = V3S(header=H(stamp=T(sec=stamp_ns // 10 ** 9, nanosec=stamp_ns % 10 ** 9), frame_id="s"), vector=V(*v))
+    return bytes(TYPESTORE.serialize_cdr(msg, V3S.__msgtype__))
+
+
+def test_analyze_of_a_bag_with_load_topics_has_the_fatigue_section(tmp_path):
+    t, force, torque = foreign_histories(4000)
+    bag = tmp_path / "run.mcap"
+    with BagWriter(bag) as writer:
+        writer.add_topic("/acc", "geometry_msgs/msg/Vector3Stamped")
+        writer.add_topic("/crane/loads/psi_c2", "geometry_msgs/msg/WrenchStamped")
+        for k in range(5 * t.size):  # accelerations at 1 kHz, the wrench at 200 Hz
+            ns = 1_000_000_000 + 1_000_000 * k
+            writer.write("/acc", vector3_cdr(ns, (0.3 * math.sin(8e-3 * k), 0.0, 0.5 * math.sin(25e-3 * k))), ns)
+            if k % 5 == 0:
+                writer.write("/crane/loads/psi_c2", wrench_cdr(ns, force[k // 5], torque[k // 5], "crane/boom"), ns)
+    out = tmp_path / "rep"
+    assert cli_main(["analyze", str(bag), "--out", str(out), "--topic", "seat=/acc", "--no-plots"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    fatigue = json.loads((out / "fatigue.json").read_text())
+    assert report["fatigue"] == fatigue and fatigue["schema"] == "crane_twin.fatigue/1"
+    entry = fatigue["signals"]["/crane/loads/psi_c2/wrench.force.norm"]
+    assert entry["frame"] == "crane/boom"
+    assert entry["del"]["3"] == pytest.approx(reference_del(np.linalg.norm(force, axis=1), 3.0), rel=0.01)
+    assert "Fatigue of the load topics" in (out / "report.md").read_text()
+    assert "Fatigue of the load topics" in (out / "report.html").read_text()
+
+
+def test_a_simulate_folder_reads_as_the_run_topics(tmp_path):
+    """The folder's arrays as /crane/loads/<joint> WrenchStamped: same keys, same figures."""
+    t, force, torque = foreign_histories(600)
+    folder = tmp_path / "sim"
+    folder.mkdir()
+    rf = np.repeat(force[:, None, :], 7, axis=1)
+    rm = np.repeat(torque[:, None, :], 7, axis=1)
+    np.savez(folder / "timeseries.npz", reaction_force=rf, reaction_moment=rm,
+             loads_time_ns=(np.arange(600) + 1) * 5_000_000)
+    out = tmp_path / "fat"
+    assert cli_main(["fatigue", str(folder), "--out", str(out), "--no-plots"]) == 0
+    result = json.loads((out / "fatigue.json").read_text())
+    assert result["source"]["kind"] == "simulate"
+    entry = result["signals"]["/crane/loads/psi_c7/wrench.force.x"]
+    assert entry["frame"] == "crane/grapple" and entry["duration_s"] == pytest.approx(599 * 0.005)
+    assert entry["del"]["5"] == pytest.approx(reference_del(force[:, 0], 5.0), rel=1e-9)

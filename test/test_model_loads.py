@@ -80,3 +80,15 @@ def test_load_topics_name_the_joints_and_link_frames():
     assert CRANE_JOINTS == ("psi_c1", "psi_c2", "psi_c3", "z_c4", "psi_c5", "psi_c6", "psi_c7")
     assert list(LOAD_TOPICS) == [f"/crane/loads/{j}" for j in CRANE_JOINTS]
     assert JOINT_LINK_FRAMES["psi_c2"] == "crane/boom" and LOAD_TOPICS["/crane/loads/psi_c7"] == "crane/grapple"
+
+
+def test_in_process_study_case_gives_its_loads(params):
+    """study --in-process writes DIR/<case>/loads.json from this: the run's joint loads and support peaks."""
+    from crane_twin.study.inprocess import simulated_case
+
+    report, loads = simulated_case(params, "D1-F2-d20-F", 2.5)
+    weight = carried_mass(params, "D1-F2-d20-F") * params["gravity"]
+    assert loads["loads_rate_hz"] == 200.0 and report["run"]["in_process"] is True
+    assert loads["joints"]["force_max_psi_c1"] >= weight[0] * (1 - 1e-9)  # the motion starts at 2 s
+    assert loads["joints"]["del_m3_psi_c2"] > 0
+    assert len(loads["base_support_force_max"]) == 8 and len(loads["seat_support_force_max"]) == 4

@@ -9,7 +9,10 @@ topic, ``--axes seat=-y,x,z`` (or a 3×3 matrix) a rotated sensor.
 
 Exit codes: 0 every bag analysed completely; 1 partial success (a damaged
 bag analysed as far as readable, or one of several bags failed); 2 failure
-(nothing analysed: the message says why).
+(nothing analysed: the message says why). A bag with load topics
+(``geometry_msgs/msg/WrenchStamped``, e.g. ``/crane/loads/<joint>``) also gets
+the fatigue section of ``crane-twin fatigue``: in report.json/md/html and as
+fatigue.json, fatigue.md, fatigue.html beside them.
 """
 import sys
 from pathlib import Path
@@ -62,6 +65,7 @@ def _report_dir(out, bag, several, used):
 
 def run(args):
     from crane_twin.report.analysis import analyze_bag, write_analysis
+    from crane_twin.report.fatigue import write_fatigue
     from crane_twin.report.mapping import build_channels
     from crane_twin.report.render import format_number
 
@@ -85,7 +89,10 @@ def run(args):
                 print(f"crane-twin analyze: error: {bag}: {error}", file=sys.stderr)
                 failures.append((bag, str(error)))
                 continue
+            fatigue = _fatigue(bag, analysis)
             write_analysis(analysis, stage / directory.relative_to(args.out), plots=not args.no_plots)
+            if fatigue is not None:
+                write_fatigue(stage / directory.relative_to(args.out), *fatigue, with_plots=not args.no_plots)
             for warning in analysis.warnings:
                 print(f"crane-twin analyze: warning: {bag}: {warning}", file=sys.stderr)
             report = analysis.report
@@ -101,6 +108,22 @@ def run(args):
     if failures or any(a.partial for _b, _d, a in results):
         return PARTIAL
     return SUCCESS
+
+
+def _fatigue(bag, analysis):
+    """The bag's fatigue evaluation (its WrenchStamped topics), put into the report's ``fatigue``
+    block; None without load topics. A load record that cannot be counted is a warning of the
+    comfort analysis, not its failure."""
+    from crane_twin.report.fatigue import bag_fatigue
+
+    try:
+        fatigue = bag_fatigue(bag)
+    except CraneTwinError as error:
+        analysis.warnings.append(f"fatigue of the load topics skipped: {error}")
+        return None
+    if fatigue is not None:
+        analysis.report["fatigue"] = fatigue[0]
+    return fatigue
 
 
 def _write_summary(out, results, failures):

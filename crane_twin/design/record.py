@@ -45,9 +45,7 @@ from crane_twin.cycle import CYCLE_END_S, DRIVE_NAMES, RUN_DURATION_S
 from crane_twin.design.specs import parse_factor
 from crane_twin.design.variants import apply_assignments, check_path, resolve_variant, variant_case
 from crane_twin.errors import ConfigError, CraneTwinError
-from crane_twin.fatigue.rainflow import CycleError, count_cycles, damage_equivalent_range
-from crane_twin.model.loads import bending_moment, force_magnitude
-from crane_twin.robot.frames import CRANE_JOINTS
+from crane_twin.fatigue.joints import LOAD_COLUMNS, load_figures
 
 __all__ = ["VariantTask", "evaluate_variant", "task_key", "comfort_report", "engineering_figures",
            "load_figures", "INDEX_COLUMNS", "LOAD_COLUMNS", "TIMING_COLUMNS", "DEFAULT_STEP_NS"]
@@ -66,16 +64,6 @@ def _index_columns():
     return cols + list(LOAD_COLUMNS)
 
 
-def _load_columns():
-    cols = []
-    for joint in CRANE_JOINTS:
-        cols += [f"force_max_{joint}", f"moment_max_{joint}", f"del_m3_{joint}", f"del_m5_{joint}",
-                 f"del_m3_bending_{joint}", f"del_m5_bending_{joint}"]
-    return tuple(cols)
-
-
-#: The joint-load columns of a row (module docstring), joint by joint.
-LOAD_COLUMNS = _load_columns()
 
 
 #: Result columns of an evaluated row, in order (numbers except comfort_class).
@@ -227,29 +215,6 @@ def engineering_figures(result, params, case, rest_q=None) -> dict:
     out.update({f"drive_max_{name}": float(peak[i]) for i, name in enumerate(DRIVE_NAMES)})
     power = np.abs(result.friction * result.qd[:, 6:13]).sum(axis=1)
     out["friction_energy"] = float(power.sum() / result.joint_rate_hz)
-    return out
-
-
-def _del(history, m):
-    """DEL_m [unit of history] of one load history; None when it holds no cycle (a joint at rest)."""
-    try:
-        return damage_equivalent_range(count_cycles(history), m)
-    except CycleError:
-        return None
-
-
-def load_figures(result) -> dict:
-    """The :data:`LOAD_COLUMNS` of a :class:`SimulationResult` (module docstring)."""
-    force = force_magnitude(result.reaction_force)
-    moment = force_magnitude(result.reaction_moment)
-    bending = bending_moment(result.reaction_moment)
-    out = {}
-    for j, joint in enumerate(CRANE_JOINTS):
-        out[f"force_max_{joint}"] = float(force[:, j].max())
-        out[f"moment_max_{joint}"] = float(moment[:, j].max())
-        for m in (3, 5):
-            out[f"del_m{m}_{joint}"] = _del(force[:, j], m)
-            out[f"del_m{m}_bending_{joint}"] = _del(bending[:, j], m)
     return out
 
 

@@ -12,27 +12,15 @@ import html
 import re
 from pathlib import Path
 
+from crane_twin.bag import normalize_type_name, open_bag
+from crane_twin.errors import BagError
+from crane_twin.fatigue.evaluate import evaluate_signals
+from crane_twin.fatigue.sources import WRENCH, read_signals
 from crane_twin.report import plots
-from crane_twin.report.render import _CSS, _html_table, _markdown_table, format_number, html_figures, to_json
+from crane_twin.report.render import _CSS, _html_table, _markdown_table, fatigue_table, format_number, html_figures, \
+    to_json
 
-__all__ = ["fatigue_table", "render_fatigue_markdown", "render_fatigue_html", "write_fatigue", "summary_line"]
-
-
-def fatigue_table(result):
-    """(header, rows) of the per-signal figures."""
-    keys = [f"{m:g}" for m in result["slopes"]]
-    with_s = any(e["stress_history"] for e in result["signals"].values())
-    header = ["signal", "unit", "cycles", "range max"] + [f"DEL_{k}" for k in keys]
-    header += [f"s_{k}" for k in keys] if with_s else []
-    rows = []
-    for key, e in result["signals"].items():
-        row = [key + (f" ({e['name']})" if e.get("name") else ""), e["unit"] or "–", format_number(e["cycles"]),
-               format_number(e["range_max"])] + [format_number(e["del"][k]) for k in keys]
-        if with_s:
-            s = e["stress_history"]
-            row += [format_number(s["s"][k]) if s else "–" for k in keys]
-        rows.append(row)
-    return header, rows
+__all__ = ["render_fatigue_markdown", "render_fatigue_html", "write_fatigue", "summary_line", "bag_fatigue"]
 
 
 def _facts(result):
@@ -125,3 +113,24 @@ def summary_line(result, key_filter=None):
     entries.sort(key=lambda item: -item[1]["del"][first])
     return "; ".join(f"{k}: " + ", ".join(f"DEL_{m} {format_number(v)} {e['unit']}".rstrip() for m, v in e["del"].items())
                      for k, e in entries[:3])
+
+
+def bag_fatigue(path):
+    """The fatigue evaluation and signals of a bag's WrenchStamped topics, or None if it has none.
+
+    What ``crane-twin analyze`` adds to a bag's report (its ``fatigue`` block, fatigue.*
+    beside report.*): the defaults of ``crane-twin fatigue``.
+    """
+    with open_bag(path) as reader:
+        types = list(reader.topics().values())
+    if not any(_type_is(raw, WRENCH) for raw in types):
+        return None
+    signals, notes, kind = read_signals(path)
+    return evaluate_signals(signals, source={"path": str(path), "kind": kind}, notes=notes), signals
+
+
+def _type_is(raw, type_name):
+    try:
+        return normalize_type_name(raw) == type_name
+    except BagError:  # a foreign bag's odd type name is simply not a wrench
+        return False

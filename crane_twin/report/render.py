@@ -86,6 +86,27 @@ def index_table(report):
     return header, rows
 
 
+def fatigue_table(result):
+    """(header, rows) of the per-signal figures."""
+    keys = [f"{m:g}" for m in result["slopes"]]
+    with_s = any(e["stress_history"] for e in result["signals"].values())
+    header = ["signal", "unit", "cycles", "range max"] + [f"DEL_{k}" for k in keys]
+    header += [f"s_{k}" for k in keys] if with_s else []
+    rows = []
+    for key, e in result["signals"].items():
+        row = [key + (f" ({e['name']})" if e.get("name") else ""), e["unit"] or "–", format_number(e["cycles"]),
+               format_number(e["range_max"])] + [format_number(e["del"][k]) for k in keys]
+        if with_s:
+            s = e["stress_history"]
+            row += [format_number(s["s"][k]) if s else "–" for k in keys]
+        rows.append(row)
+    return header, rows
+
+
+FATIGUE_TITLE = "Fatigue of the load topics (rainflow, ASTM E1049-85)"
+FATIGUE_NOTE = "Damage-equivalent ranges DEL_m = (sum n_i S_i^m / N_ref)^(1/m); spectra and time histories in fatigue.html."
+
+
 def _markdown_table(header, rows):
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
@@ -170,6 +191,8 @@ def render_markdown(report, title, plots=()):
     health = _health_lines(report)
     if health:
         out += ["", "## Health guidance (ISO 2631-1 Annex B)", ""] + [f"- **{k}**: {v}" for k, v in health]
+    if report.get("fatigue"):
+        out += ["", f"## {FATIGUE_TITLE}", "", FATIGUE_NOTE, "", _markdown_table(*fatigue_table(report["fatigue"]))]
     if plots:
         out += ["", "## Plots", ""]
         for caption, name in plots:
@@ -216,6 +239,9 @@ def render_html(report, title, plots=(), directory=None):
     if health:
         parts.append("<h2>Health guidance (ISO 2631-1 Annex B)</h2><ul>"
                      + "".join(f"<li><b>{esc(k)}</b>: {esc(str(v))}</li>" for k, v in health) + "</ul>")
+    if report.get("fatigue"):
+        parts.append(f"<h2>{esc(FATIGUE_TITLE)}</h2><p>{esc(FATIGUE_NOTE)}</p>"
+                     + _html_table(*fatigue_table(report["fatigue"])))
     parts.append(html_figures(plots, directory))
     parts.append("</body></html>\n")
     return "".join(parts)
@@ -284,5 +310,5 @@ def write_report(directory, report, title, plots=()):
     return paths
 
 
-__all__ = ["format_number", "index_table", "render_markdown", "render_html", "html_figures", "to_json",
-           "write_report"]
+__all__ = ["format_number", "index_table", "fatigue_table", "render_markdown", "render_html", "html_figures",
+           "to_json", "write_report"]

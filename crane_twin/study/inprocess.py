@@ -10,7 +10,9 @@ the online comfort node uses (``crane_twin/nodes/comfort.py``: samples in
 min(13 s, duration)), so even the summation order is the node's.
 :func:`run_case_in_process` is the study's worker for ``crane-twin study
 --in-process``: the same ``DIR/<case>/report.json`` and
-:class:`~crane_twin.study.runner.CaseOutcome` as :func:`run_case`.
+:class:`~crane_twin.study.runner.CaseOutcome` as :func:`run_case`, plus
+``DIR/<case>/loads.json`` (:func:`simulated_case`: each crane joint's peak
+loads and DELs, the support forces' peaks).
 """
 from __future__ import annotations
 
@@ -20,9 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
+from crane_twin.fatigue.joints import load_figures
 
-__all__ = ["NODE_BLOCK_S", "node_report", "simulated_report", "run_case_in_process", "add_convergence",
-           "config_argument", "REPORT_PROVENANCE", "report_figures"]
+__all__ = ["NODE_BLOCK_S", "node_report", "simulated_report", "simulated_case", "run_case_in_process",
+           "add_convergence", "config_argument", "REPORT_PROVENANCE", "report_figures"]
 
 #: Top-level report.json blocks that say how a report was made, not its figures.
 REPORT_PROVENANCE = frozenset({"run", "online", "convergence", "converged"})
@@ -91,17 +94,40 @@ def simulated_report(params, case, duration_s=RUN_DURATION_S, *, step_ns=None, r
         Comfort report plus ``run`` (case, duration, report instant, step,
         wall time, ``in_process: true``, the simulator's statistics).
     """
+    return simulated_case(params, case, duration_s, step_ns=step_ns, report_at_s=report_at_s, loads=False)[0]
+
+
+def simulated_case(params, case, duration_s=RUN_DURATION_S, *, step_ns=None, report_at_s=CYCLE_END_S, loads=True):
+    """:func:`simulated_report` and the run's loads (``loads.json`` of ``study --in-process``).
+
+    Returns
+    -------
+    report : dict
+    loads : dict or None
+        With ``loads``: the joint-load figures of :func:`crane_twin.fatigue.joints.load_figures`
+        over the simulated time, the loads stream's rate, and the largest force of each base and
+        seat support [N] (world axes, the supports' order in crane.yaml).
+    """
     from crane_twin.model.simulator import DT_NS, simulate
 
     step_ns = DT_NS if step_ns is None else step_ns
     until_s = min(report_at_s, duration_s)
     wall0 = time.perf_counter()
-    result = simulate(params, case, duration_s=until_s, step_ns=step_ns)
+    result = simulate(params, case, duration_s=until_s, step_ns=step_ns, support_forces=loads)
     report = node_report(result.acceleration, result.accel_time_ns, until_s)
     report["run"] = {"case": result.case, "duration_s": float(duration_s), "report_time_s": until_s,
                      "real_time": False, "in_process": True, "step_s": step_ns * 1e-9,
                      "wall_s": time.perf_counter() - wall0, "simulator": dict(result.stats)}
-    return report
+    if not loads:
+        return report, None
+    out = {"schema": "crane_twin.loads/1", "case": result.case, "duration_s": until_s,
+           "loads_rate_hz": result.loads_rate_hz,
+           "frames": "joint j: the wrench link j receives at its joint, in its own frame crane/<link>; "
+                     "supports: world axes",
+           "joints": load_figures(result),
+           "base_support_force_max": np.linalg.norm(result.base_support_force, axis=2).max(axis=0).tolist(),
+           "seat_support_force_max": np.linalg.norm(result.seat_support_force, axis=2).max(axis=0).tolist()}
+    return report, out
 
 
 def run_case_in_process(task):
@@ -127,10 +153,12 @@ def run_case_in_process(task):
     outcome = CaseOutcome(task.case, False, str(directory), 0.0)
     try:
         params = load_parameters(config_argument(task.extra_args))
-        report = simulated_report(params, task.case, RUN_DURATION_S if task.duration_s is None else task.duration_s)
+        report, loads = simulated_case(params, task.case,
+                                       RUN_DURATION_S if task.duration_s is None else task.duration_s)
         if task.check_convergence:
             add_convergence(report, task, params)
         _write_json(directory / "report.json", report)
+        _write_json(directory / "loads.json", loads)
     except CraneTwinError as error:
         outcome.message = f"{type(error).__name__}: {error}"
     else:
