@@ -50,6 +50,7 @@ from crane_twin.nodes.flow import Poller, ProgressPublisher, cdr_stamp_ns, progr
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import STREAM_QOS
+from crane_twin.robot.frames import LOAD_TOPICS
 from crane_twin.view.tf import TF_STATIC_TOPIC, TF_TOPIC, tf2_msgs_available
 
 __all__ = ["RecorderNode", "main", "RUN_TOPICS", "LATCHED_TOPICS", "message_class"]
@@ -67,6 +68,8 @@ RUN_TOPICS = {
     **{f"/crane/comfort/running_rms/{loc}": "geometry_msgs/msg/Vector3Stamped" for loc in _LOCS},
     "/robot_description": "std_msgs/msg/String",
     "/crane/markers": "visualization_msgs/msg/MarkerArray",
+    # each crane link's wrench at its joint (crane_twin.robot.frames.LOAD_TOPICS), at the loads rate
+    **dict.fromkeys(LOAD_TOPICS, "geometry_msgs/msg/WrenchStamped"),
 }
 #: Live TF, published by the simulator where tf2_msgs is importable.
 LIVE_TF_TOPICS = {TF_STATIC_TOPIC: "tf2_msgs/msg/TFMessage", TF_TOPIC: "tf2_msgs/msg/TFMessage"}

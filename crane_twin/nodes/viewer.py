@@ -39,13 +39,15 @@ from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.recorder import (DERIVE_TF, JOINT_STATES, LATCHED_SUB_QOS, LATCHED_TOPICS, LIVE_TF_TOPICS,
                                        RUN_TOPICS, message_class)
 from crane_twin.nodes.runtime import reject_undeclared_parameters
+from crane_twin.robot.frames import LOAD_TOPICS
 from crane_twin.view.server import DEFAULT_PORT, FoxgloveView
 from crane_twin.view.tf import TF_STATIC_TOPIC, TF_TOPIC, tf2_msgs_available
 
 __all__ = ["ViewerNode", "main", "VIEW_TOPICS", "STAMPED_TYPES"]
 
-#: What the viewer serves by default: every topic of the run but /clock (it becomes the server's time).
-VIEW_TOPICS = [t for t in RUN_TOPICS if t != "/clock"]
+#: What the viewer serves by default: every topic of the run but /clock (it becomes the server's time)
+#: and the loads topics (7 x 200 Hz: recorded, not forwarded, so the viewer's CPU stays what it was).
+VIEW_TOPICS = [t for t in RUN_TOPICS if t != "/clock" and t not in LOAD_TOPICS]
 #: Types whose serialized form starts with a header stamp (the log time sent with them).
 STAMPED_TYPES = frozenset({"sensor_msgs/msg/Imu", "sensor_msgs/msg/JointState", "geometry_msgs/msg/Vector3Stamped",
                            "diagnostic_msgs/msg/DiagnosticArray", "trajectory_msgs/msg/JointTrajectory"})
