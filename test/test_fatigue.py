@@ -275,3 +275,31 @@ def test_a_simulate_folder_reads_as_the_run_topics(tmp_path):
     entry = result["signals"]["/crane/loads/psi_c7/wrench.force.x"]
     assert entry["frame"] == "crane/grapple" and entry["duration_s"] == pytest.approx(599 * 0.005)
     assert entry["del"]["5"] == pytest.approx(reference_del(force[:, 0], 5.0), rel=1e-9)
+
+
+def joint_state_cdr(stamp_ns, names, effort):
+    JS = TYPESTORE.types["sensor_msgs/msg/JointState"]
+    H = TYPESTORE.types["std_msgs/msg/Header"]
+    T = TYPESTORE.types["builtin_interfaces/msg/Time"]
+    n = len(names)
+    msg = JS(header=H(stamp=T(sec=stamp_ns // 10 ** 9, nanosec=stamp_ns % 10 ** 9), frame_id=""), name=list(names),
+             position=np.zeros(n), velocity=np.zeros(0), effort=np.asarray(effort, float))
+    return bytes(TYPESTORE.serialize_cdr(msg, JS.__msgtype__))
+
+
+def test_joint_state_efforts_are_the_fallback_and_constant_ones_left_out(tmp_path):
+    t, force, _torque = foreign_histories(1500)
+    bag = tmp_path / "js.mcap"
+    with BagWriter(bag) as writer:
+        writer.add_topic("/arm/joint_states", "sensor_msgs/msg/JointState")
+        for k in range(t.size):
+            ns = int(round((t[k] + 5.0) * 1e9))
+            writer.write("/arm/joint_states", joint_state_cdr(ns, ["lift", "idle"], [force[k, 2], 0.0]), ns)
+    out = tmp_path / "fat"
+    assert cli_main(["fatigue", str(bag), "--out", str(out), "--no-plots"]) == 0
+    result = json.loads((out / "fatigue.json").read_text())
+    assert list(result["signals"]) == ["/arm/joint_states/effort.lift"]
+    assert any("effort.idle: no load cycle" in n for n in result["notes"])
+    entry = result["signals"]["/arm/joint_states/effort.lift"]
+    assert entry["unit"] == "N*m | N" and entry["time_base"] == "header stamps"
+    assert entry["del"]["3"] == pytest.approx(reference_del(force[:, 2], 3.0), rel=1e-9)

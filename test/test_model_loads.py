@@ -8,6 +8,7 @@ from crane_twin.model import Simulator, load_parameters
 from crane_twin.model.loads import bending_moment, force_magnitude, support_force_history
 from crane_twin.model.simulator import simulate
 from crane_twin.robot.frames import CRANE_JOINTS, JOINT_LINK_FRAMES, LOAD_TOPICS
+from crane_twin.study.inprocess import simulated_case
 
 LINKS = ("column", "boom", "jib", "telescope", "hanger", "rotator", "grapple")
 DURATION = 0.2  # s: the cycle's first motion starts at 2 s, so the run stays at rest
@@ -84,8 +85,6 @@ def test_load_topics_name_the_joints_and_link_frames():
 
 def test_in_process_study_case_gives_its_loads(params):
     """study --in-process writes DIR/<case>/loads.json from this: the run's joint loads and support peaks."""
-    from crane_twin.study.inprocess import simulated_case
-
     report, loads = simulated_case(params, "D1-F2-d20-F", 2.5)
     weight = carried_mass(params, "D1-F2-d20-F") * params["gravity"]
     assert loads["loads_rate_hz"] == 200.0 and report["run"]["in_process"] is True
