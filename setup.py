@@ -87,6 +87,7 @@ setup(
         "lz4",
         "matplotlib>=3.8",
         "tqdm>=4.60",  # crane-twin sweep's progress bar with the time left
+        "fatpack>=0.7.8",  # rainflow counting (ASTM E1049-85) of crane-twin fatigue and the design rows' DELs
     ],
     extras_require={
         # PyPI wheels of ROS 2 Jazzy; a colcon user's apt ROS provides these instead.
@@ -102,6 +103,7 @@ setup(
         # cmeel-eigen: Eigen's headers, for the Pinocchio C++ comparison of benchmarks/bench_model.py
         "test": ["pytest>=8", "rosbags>=0.10", "mcap-ros2-support>=0.5", "pin>=3", "yourdfpy>=0.0.56",
                  "websockets>=12", "foxglove-sdk>=0.30", "hypothesis>=6.100", "cmeel-eigen>=3.4",
+                 "rainflow>=3.3",  # a second rainflow implementation the tests check fatpack's count against
                  # make test-fast: both cores (xdist), the linter (configured in pyproject.toml) and the
                  # layer contracts (grimp, test/test_layers.py)
                  "pytest-xdist>=3.5", "ruff>=0.6", "grimp>=3.4"],

@@ -12,7 +12,14 @@ comfort:
   the column frame's axes (x fore-aft, y lateral, z vertical), whole run;
 - ``drive_max_<drive>`` [N·m | N]: the largest |drive torque / force|;
 - ``friction_energy`` [J]: the energy the seven joints' friction dissipates,
-  the integral of sum |friction · joint rate| over the run.
+  the integral of sum |friction · joint rate| over the run;
+- per crane joint j (``psi_c1`` .. ``psi_c7``, :data:`LOAD_COLUMNS`): the
+  peak joint force ``force_max_<j>`` [N] and moment ``moment_max_<j>``
+  [N·m] (magnitudes), and the damage-equivalent ranges (rainflow, ASTM
+  E1049-85, N_ref = 2e6, :mod:`crane_twin.fatigue`) of the force magnitude,
+  ``del_m3_<j>``, ``del_m5_<j>`` [N], and of the bending moment |M_xy|,
+  ``del_m3_bending_<j>``, ``del_m5_bending_<j>`` [N·m], over the whole run,
+  from the 200 Hz loads stream (:mod:`crane_twin.model.loads`).
 
 All three come from the 100 Hz joint stream that :func:`simulate` returns
 (anti-aliased at 40 Hz); the simulator keeps no full-rate history. The seat's
@@ -38,9 +45,10 @@ from crane_twin.cycle import CYCLE_END_S, DRIVE_NAMES, RUN_DURATION_S
 from crane_twin.design.specs import parse_factor
 from crane_twin.design.variants import apply_assignments, check_path, resolve_variant, variant_case
 from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.fatigue.joints import LOAD_COLUMNS, load_figures
 
 __all__ = ["VariantTask", "evaluate_variant", "task_key", "comfort_report", "engineering_figures",
-           "INDEX_COLUMNS", "TIMING_COLUMNS", "DEFAULT_STEP_NS"]
+           "load_figures", "INDEX_COLUMNS", "LOAD_COLUMNS", "TIMING_COLUMNS", "DEFAULT_STEP_NS"]
 
 #: The simulator's RK4 step [ns] (crane_twin.model.simulator.DT_NS; not imported
 #: here so that building tasks does not load the compiled kernel).
@@ -53,7 +61,9 @@ def _index_columns():
     cols += [f"pv_rms.{loc}" for loc in COMFORT_LOCATIONS] + [f"pv_vdv.{loc}" for loc in COMFORT_LOCATIONS]
     cols += ["seat_travel_x", "seat_travel_y", "seat_travel_z"]
     cols += [f"drive_max_{name}" for name in DRIVE_NAMES] + ["friction_energy"]
-    return cols
+    return cols + list(LOAD_COLUMNS)
+
+
 
 
 #: Result columns of an evaluated row, in order (numbers except comfort_class).
@@ -129,7 +139,7 @@ def varied_values(task: VariantTask, raw=None) -> dict:
     out = {}
     for path, value in task.assignments.items():
         target = check_path(path)
-        if target.is_case:
+        if target.is_case or target.is_choice:
             out[target.path] = value
         elif target.scalar:
             node = raw
@@ -211,7 +221,7 @@ def engineering_figures(result, params, case, rest_q=None) -> dict:
 def _simulate(params, case, task):
     from crane_twin.model.simulator import simulate
 
-    return simulate(params, case, duration_s=task.duration_s, step_ns=task.step_ns)
+    return simulate(params, case, duration_s=task.duration_s, step_ns=task.step_ns, support_forces=False)
 
 
 def _number(x):
@@ -261,7 +271,7 @@ def evaluate_variant(task: VariantTask) -> dict:
     try:
         result = _simulate(params, case, task)
         report = comfort_report(result)
-        figures = engineering_figures(result, params, case)
+        figures = {**engineering_figures(result, params, case), **load_figures(result)}
         if task.check_convergence:
             row.update(_convergence(params, case, task, report))
     except CraneTwinError as error:  # diverged, or a record the evaluator refuses

@@ -108,6 +108,27 @@ def index_table(report):
     return header, rows
 
 
+def fatigue_table(result):
+    """(header, rows) of the per-signal figures."""
+    keys = [f"{m:g}" for m in result["slopes"]]
+    with_s = any(e["stress_history"] for e in result["signals"].values())
+    header = ["signal", "unit", "cycles", "range max"] + [f"DEL_{k}" for k in keys]
+    header += [f"s_{k}" for k in keys] if with_s else []
+    rows = []
+    for key, e in result["signals"].items():
+        row = [key + (f" ({e['name']})" if e.get("name") else ""), e["unit"] or "–", format_number(e["cycles"]),
+               format_number(e["range_max"])] + [format_number(e["del"][k]) for k in keys]
+        if with_s:
+            s = e["stress_history"]
+            row += [format_number(s["s"][k]) if s else "–" for k in keys]
+        rows.append(row)
+    return header, rows
+
+
+FATIGUE_TITLE = "Fatigue of the load topics (rainflow, ASTM E1049-85)"
+FATIGUE_NOTE = "Damage-equivalent ranges DEL_m = (sum n_i S_i^m / N_ref)^(1/m); spectra and time histories in fatigue.html."
+
+
 def _markdown_table(header, rows):
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
@@ -212,6 +233,7 @@ def render_markdown(report, title, plots=()):
             "Per-axis values are frequency weighted and not multiplied by the factor; "
             "PV and SV include the factors.", ""]
     out.append(_markdown_table(*index_table(report)))
+<<<<<<< HEAD
     header, rows, health_notes = _health_rows(report)
     if rows:
         out += ["", "## Health guidance (seat)", "", _markdown_table(header, rows), ""]
@@ -219,6 +241,13 @@ def render_markdown(report, title, plots=()):
     notes = report.get("notes") or []
     if notes:
         out += ["", "## Notes from the evaluation", ""] + [f"- {n}" for n in notes]
+=======
+    health = _health_lines(report)
+    if health:
+        out += ["", "## Health guidance (ISO 2631-1 Annex B)", ""] + [f"- **{k}**: {v}" for k, v in health]
+    if report.get("fatigue"):
+        out += ["", f"## {FATIGUE_TITLE}", "", FATIGUE_NOTE, "", _markdown_table(*fatigue_table(report["fatigue"]))]
+>>>>>>> loads
     if plots:
         out += ["", "## Plots", ""]
         for caption, name in plots:
@@ -257,6 +286,7 @@ def render_html(report, title, plots=(), directory=None):
                  "<p>Per-axis values are frequency weighted and not multiplied by the factor; "
                  "PV and SV include the factors.</p>")
     parts.append(_html_table(*index_table(report)))
+<<<<<<< HEAD
     header, rows, health_notes = _health_rows(report)
     if rows:
         parts.append("<h2>Health guidance (seat)</h2>" + _html_table(header, rows)
@@ -270,7 +300,30 @@ def render_html(report, title, plots=(), directory=None):
         for caption, name in plots:
             data = base64.b64encode((Path(directory) / name).read_bytes()).decode("ascii")
             parts.append(f"<h3>{esc(caption)}</h3><img alt='{esc(caption)}' src='data:image/png;base64,{data}'>")
+=======
+    health = _health_lines(report)
+    if health:
+        parts.append("<h2>Health guidance (ISO 2631-1 Annex B)</h2><ul>"
+                     + "".join(f"<li><b>{esc(k)}</b>: {esc(str(v))}</li>" for k, v in health) + "</ul>")
+    if report.get("fatigue"):
+        parts.append(f"<h2>{esc(FATIGUE_TITLE)}</h2><p>{esc(FATIGUE_NOTE)}</p>"
+                     + _html_table(*fatigue_table(report["fatigue"])))
+    parts.append(html_figures(plots, directory))
+>>>>>>> loads
     parts.append("</body></html>\n")
+    return "".join(parts)
+
+
+def html_figures(plots, directory):
+    """A "Plots" section with each PNG of ``plots`` (caption, filename in ``directory``) embedded
+    as a data URI, so the page is one self-contained file; "" without plots."""
+    if not plots:
+        return ""
+    parts = ["<h2>Plots</h2>"]
+    for caption, name in plots:
+        data = base64.b64encode((Path(directory) / name).read_bytes()).decode("ascii")
+        parts.append(f"<h3>{html.escape(caption)}</h3><img alt='{html.escape(caption)}' "
+                     f"src='data:image/png;base64,{data}'>")
     return "".join(parts)
 
 
@@ -324,4 +377,9 @@ def write_report(directory, report, title, plots=()):
     return paths
 
 
+<<<<<<< HEAD
 __all__ = ["AT_REST", "figure", "format_number", "headline", "index_table", "render_markdown", "render_html", "to_json", "write_report"]
+=======
+__all__ = ["format_number", "index_table", "fatigue_table", "render_markdown", "render_html", "html_figures",
+           "to_json", "write_report"]
+>>>>>>> loads
