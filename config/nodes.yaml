@@ -17,6 +17,7 @@ simulator:
     accel_rate_hz: 1000          # Imu rate; divides 10 kHz; anti-aliased
     joint_rate_hz: 100           # JointState rate; divides 10 kHz
     clock_rate_hz: 100           # /clock rate; divides 10 kHz
+    loads_rate_hz: 200           # /crane/loads/<joint> rate; divides 10 kHz; anti-aliased (docs/model.md)
     real_time: false
     block_steps: 0               # 0 = 100 steps (fast), 20 steps (real time)
     wait_for_setpoints: true

@@ -78,11 +78,7 @@ def run(args) -> int:
     check_target(args.out, "simulate", args.overwrite)  # before simulating: an unwritable --out fails at once
     if not args.quiet:
         print(f"crane-twin simulate: {case.name}, {args.duration:g} s at 10 kHz (parameters {params.source})", file=sys.stderr)
-<<<<<<< HEAD
-        announce_compile()
     wall0 = time.perf_counter()
-=======
->>>>>>> core
     result = simulate(params, case, duration_s=args.duration, accel_decimation=args.accel_decimation,
                       joint_decimation=args.joint_decimation, progress=None if args.quiet else _Progress())
     report = _report(result, args.duration, time.perf_counter() - wall0, args.quiet)

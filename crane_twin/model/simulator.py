@@ -333,26 +333,7 @@ class Simulator:
         """
         q = self.q if q is None else np.asarray(q, float)
         qd = self.qd if qd is None else np.asarray(qd, float)
-<<<<<<< HEAD
-        a = self.arrays
-        K.kinematics_and_bias(self._model_without_supports, self._data, q, qd)
-        Rf, pf, Vc, Vs = self._data.R, self._data.p, self._data.Vc, self._data.Vs
-        base = np.empty((8, 3))
-        for i, row in enumerate(a.bsup):
-            P = pf[0] + Rf[0] @ row[0:3]
-            v = Vc[5, 3:6] + np.cross(Vc[5, 0:3], P)
-            base[i] = -(row[6:9] * (P - row[3:6]) + row[9:12] * v)
-        seat = np.empty((4, 3))
-        Rc = Rf[1]
-        for i, row in enumerate(a.ssup):
-            P = pf[8] + Rf[8] @ row[0:3]
-            Pc = pf[1] + Rc @ row[3:6]
-            vrel = (Vs[5, 3:6] + np.cross(Vs[5, 0:3], P)) - (Vc[6, 3:6] + np.cross(Vc[6, 0:3], P))
-            seat[i] = -Rc @ (row[6:9] * (Rc.T @ (P - Pc)) + row[9:12] * (Rc.T @ vrel))
-        return base, seat
-=======
         return ReferenceModel(self.arrays).support_point_forces(q, qd)
->>>>>>> loads
 
     def accelerations(self, drive_pos=None, drive_vel=None):
         """Generalised accelerations q̈ (19) at the current state and drive input."""

@@ -46,6 +46,7 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -54,13 +55,15 @@ from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import CraneTwinError
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.bag.encode import clock_template, joint_state_template
-from crane_twin.nodes.convert import NS, imu_template, publish_encoded, trajectory_knots
+from crane_twin.nodes.convert import NS, imu_template, publish_encoded, trajectory_knots, wrench_template
 from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.pipeline import STEP_RATE_HZ, TwinStream
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
+from crane_twin.model.loads import LOADS_DECIMATION
+from crane_twin.robot.frames import LOAD_TOPICS
 from crane_twin.nodes.visuals import TwinVisuals
 
 __all__ = ["SimulatorNode", "main", "imu_topic", "IMU_FRAME"]
@@ -113,6 +116,9 @@ class SimulatorNode(Node):
                                         check=check_rate)
         self.clock_rate_hz = ps.declare("clock_rate_hz", 100, "/clock rate [Hz], divides 10 kHz",
                                         check=check_rate)
+        self.loads_rate_hz = ps.declare("loads_rate_hz", STEP_RATE_HZ // LOADS_DECIMATION,
+                                        "/crane/loads/<joint> rate [Hz], divides 10 kHz (anti-aliased "
+                                        "before decimation; docs/model.md says why 200 Hz)", check=check_rate)
         self.real_time = ps.declare("real_time", False, "pace simulation time to the wall clock")
         self.block_steps = ps.declare("block_steps", 0, "RK4 steps per published block; 0: 100 "
                                       f"(10 ms) as fast as possible, {REAL_TIME_BLOCK_STEPS} "
@@ -155,7 +161,7 @@ class SimulatorNode(Node):
         marker_scale = ps.declare("marker_scale", 0.2, "acceleration arrows of /crane/markers [m per m/s²]",
                                   float_range=(0.0, 100.0))
         self.guard = declare_guard(self, ps, [*(imu_topic(loc) for loc in IMU_FRAME), "/crane/joint_states",
-                                              "/crane/markers", "/clock"])
+                                              "/crane/markers", "/clock", *LOAD_TOPICS])
         reject_undeclared_parameters(self)
         if self.consumers == [""]:
             self.consumers = []
@@ -163,7 +169,7 @@ class SimulatorNode(Node):
         from crane_twin.model.parameters import load_parameters
         self.params = load_parameters(self.crane_config or None)
         self.stream = TwinStream(self.params, parse_case(self.case), STEP_RATE_HZ // self.accel_rate_hz,
-                                 STEP_RATE_HZ // self.joint_rate_hz)
+                                 STEP_RATE_HZ // self.joint_rate_hz, STEP_RATE_HZ // self.loads_rate_hz)
         self.end_ns = int(round(self.duration_s * NS / DT_NS)) * DT_NS if self.duration_s > 0 else None
         if lockstep:
             self.block_steps = lockstep_block_steps(self.block_steps, self.joint_rate_hz, self.clock_rate_hz,
@@ -189,9 +195,13 @@ class SimulatorNode(Node):
         self._joint_pub = self.create_publisher(JointState, "/crane/joint_states", STREAM_QOS,
                                                 qos_overriding_options=overridable())
         self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS, qos_overriding_options=overridable())
+        # Each crane link's wrench at its joint, in the link's frame (crane_twin.robot.frames.LOAD_TOPICS).
+        self._loads = [(self.create_publisher(WrenchStamped, topic, STREAM_QOS, qos_overriding_options=overridable()),
+                        wrench_template(frame)) for topic, frame in LOAD_TOPICS.items()]
         # The viewers' topics: robot model, TF (where tf2_msgs exists), markers (crane_twin.nodes.visuals).
         self.visuals = TwinVisuals(self, self.params, self.case, self.stream.locations, markers_rate_hz, marker_scale)
-        self._streams = [p for _, p in self._imu] + [self._joint_pub, self._clock_pub] + self.visuals.streams
+        self._streams = ([p for _, p in self._imu] + [self._joint_pub, self._clock_pub] + [p for p, _ in self._loads]
+                         + self.visuals.streams)
         self.add_post_set_parameters_callback(self._after_set)
 
         self.gate = ProgressGate(self, self.consumers)
@@ -215,7 +225,7 @@ class SimulatorNode(Node):
         self._t0 = None
         self.lags_ns = []      # per block: wall - simulation time just before its publication [ns]
         self.leads_ns = []     # per block: simulation - wall time just after it [ns]
-        self.published = {"imu": 0, "joint_states": 0, "clock": 0}
+        self.published = {"imu": 0, "joint_states": 0, "clock": 0, "loads": 0}
         self.get_logger().info(
             f"case {self.case}, {self.duration_s:g} s, Imu {self.accel_rate_hz} Hz, joints "
             f"{self.joint_rate_hz} Hz, clock {self.clock_rate_hz} Hz, "
@@ -408,7 +418,9 @@ class SimulatorNode(Node):
         self.published["imu"] += len(b.accel_time_ns)
         self.published["joint_states"] += publish_encoded(self._joint_pub, self._joint_template, b.joint_time_ns,
                                                           np.hstack([b.q, b.qd, b.effort]))
-        # (issue 17's joint loads go here, one publish_encoded per joint with wrench_template)
+        for j, (pub, template) in enumerate(self._loads):
+            self.published["loads"] += publish_encoded(pub, template, b.loads_time_ns,
+                                                       np.hstack([b.force[:, j], b.moment[:, j]]))
         self.visuals.publish(b)
         self._publish_clock(b.end_ns)
 

@@ -169,10 +169,7 @@ def plot_study(path, names, sv_rms, sv_vdv, t15_s):
     bottom.grid(True, axis="y", which="both", lw=0.3)
     bottom.set_xticks(x, names, rotation=60, ha="right", fontsize=8)
     fig.suptitle("SV_RMS, SV_VDV and T15 across load cases (paper Fig. 11)")
-<<<<<<< HEAD
     save_figure(fig, path)
-=======
-    fig.savefig(path)
 
 
 def _load_panels(keys, units):
@@ -206,7 +203,7 @@ def plot_load_histories(path, topic, signals):
         ax.legend(loc="upper right", fontsize=7, ncol=4)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"{topic}: load time histories")
-    fig.savefig(path)
+    save_figure(fig, path)
 
 
 def plot_load_spectra(path, topic, entries):
@@ -232,5 +229,4 @@ def plot_load_spectra(path, topic, entries):
         ax.grid(True, which="both", lw=0.3)
         ax.legend(loc="upper right", fontsize=7, ncol=4)
     fig.suptitle(f"{topic}: load spectra (rainflow, ASTM E1049-85)")
-    fig.savefig(path)
->>>>>>> loads
+    save_figure(fig, path)

@@ -233,21 +233,15 @@ def render_markdown(report, title, plots=()):
             "Per-axis values are frequency weighted and not multiplied by the factor; "
             "PV and SV include the factors.", ""]
     out.append(_markdown_table(*index_table(report)))
-<<<<<<< HEAD
     header, rows, health_notes = _health_rows(report)
     if rows:
         out += ["", "## Health guidance (seat)", "", _markdown_table(header, rows), ""]
         out += [f"- {n}" for n in health_notes]
+    if report.get("fatigue"):
+        out += ["", f"## {FATIGUE_TITLE}", "", FATIGUE_NOTE, "", _markdown_table(*fatigue_table(report["fatigue"]))]
     notes = report.get("notes") or []
     if notes:
         out += ["", "## Notes from the evaluation", ""] + [f"- {n}" for n in notes]
-=======
-    health = _health_lines(report)
-    if health:
-        out += ["", "## Health guidance (ISO 2631-1 Annex B)", ""] + [f"- **{k}**: {v}" for k, v in health]
-    if report.get("fatigue"):
-        out += ["", f"## {FATIGUE_TITLE}", "", FATIGUE_NOTE, "", _markdown_table(*fatigue_table(report["fatigue"]))]
->>>>>>> loads
     if plots:
         out += ["", "## Plots", ""]
         for caption, name in plots:
@@ -286,30 +280,18 @@ def render_html(report, title, plots=(), directory=None):
                  "<p>Per-axis values are frequency weighted and not multiplied by the factor; "
                  "PV and SV include the factors.</p>")
     parts.append(_html_table(*index_table(report)))
-<<<<<<< HEAD
     header, rows, health_notes = _health_rows(report)
     if rows:
         parts.append("<h2>Health guidance (seat)</h2>" + _html_table(header, rows)
                      + "<ul>" + "".join(f"<li>{esc(n)}</li>" for n in health_notes) + "</ul>")
+    if report.get("fatigue"):
+        parts.append(f"<h2>{esc(FATIGUE_TITLE)}</h2><p>{esc(FATIGUE_NOTE)}</p>"
+                     + _html_table(*fatigue_table(report["fatigue"])))
     notes = report.get("notes") or []
     if notes:
         parts.append("<h2>Notes from the evaluation</h2><ul>" + "".join(f"<li>{esc(n)}</li>" for n in notes)
                      + "</ul>")
-    if plots:
-        parts.append("<h2>Plots</h2>")
-        for caption, name in plots:
-            data = base64.b64encode((Path(directory) / name).read_bytes()).decode("ascii")
-            parts.append(f"<h3>{esc(caption)}</h3><img alt='{esc(caption)}' src='data:image/png;base64,{data}'>")
-=======
-    health = _health_lines(report)
-    if health:
-        parts.append("<h2>Health guidance (ISO 2631-1 Annex B)</h2><ul>"
-                     + "".join(f"<li><b>{esc(k)}</b>: {esc(str(v))}</li>" for k, v in health) + "</ul>")
-    if report.get("fatigue"):
-        parts.append(f"<h2>{esc(FATIGUE_TITLE)}</h2><p>{esc(FATIGUE_NOTE)}</p>"
-                     + _html_table(*fatigue_table(report["fatigue"])))
     parts.append(html_figures(plots, directory))
->>>>>>> loads
     parts.append("</body></html>\n")
     return "".join(parts)
 
@@ -377,9 +359,5 @@ def write_report(directory, report, title, plots=()):
     return paths
 
 
-<<<<<<< HEAD
-__all__ = ["AT_REST", "figure", "format_number", "headline", "index_table", "render_markdown", "render_html", "to_json", "write_report"]
-=======
-__all__ = ["format_number", "index_table", "fatigue_table", "render_markdown", "render_html", "html_figures",
-           "to_json", "write_report"]
->>>>>>> loads
+__all__ = ["AT_REST", "figure", "format_number", "headline", "index_table", "fatigue_table", "render_markdown",
+           "render_html", "html_figures", "to_json", "write_report"]

@@ -24,13 +24,8 @@ import numpy as np
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 from crane_twin.fatigue.joints import load_figures
 
-<<<<<<< HEAD
-__all__ = ["NODE_BLOCK_S", "node_report", "result_report", "simulated_report", "run_case_in_process", "add_convergence",
-           "config_argument", "REPORT_PROVENANCE", "report_figures"]
-=======
-__all__ = ["NODE_BLOCK_S", "node_report", "simulated_report", "simulated_case", "run_case_in_process",
-           "add_convergence", "config_argument", "REPORT_PROVENANCE", "report_figures"]
->>>>>>> loads
+__all__ = ["NODE_BLOCK_S", "node_report", "result_report", "simulated_report", "simulated_case",
+           "run_case_in_process", "add_convergence", "config_argument", "REPORT_PROVENANCE", "report_figures"]
 
 #: Top-level report.json blocks that say how a report was made, not its figures.
 REPORT_PROVENANCE = frozenset({"run", "online", "convergence", "converged"})
@@ -118,9 +113,18 @@ def simulated_case(params, case, duration_s=RUN_DURATION_S, *, step_ns=None, rep
     step_ns = DT_NS if step_ns is None else step_ns
     until_s = min(report_at_s, duration_s)
     wall0 = time.perf_counter()
-<<<<<<< HEAD
-    result = simulate(params, case, duration_s=until_s, step_ns=step_ns)
-    return result_report(result, duration_s, step_ns, time.perf_counter() - wall0, report_at_s)
+    result = simulate(params, case, duration_s=until_s, step_ns=step_ns, support_forces=loads)
+    report = result_report(result, duration_s, step_ns, time.perf_counter() - wall0, report_at_s)
+    if not loads:
+        return report, None
+    out = {"schema": "crane_twin.loads/1", "case": result.case, "duration_s": until_s,
+           "loads_rate_hz": result.loads_rate_hz,
+           "frames": "joint j: the wrench link j receives at its joint, in its own frame crane/<link>; "
+                     "supports: world axes",
+           "joints": load_figures(result),
+           "base_support_force_max": np.linalg.norm(result.base_support_force, axis=2).max(axis=0).tolist(),
+           "seat_support_force_max": np.linalg.norm(result.seat_support_force, axis=2).max(axis=0).tolist()}
+    return report, out
 
 
 def result_report(result, duration_s, step_ns, wall_s, report_at_s=CYCLE_END_S):
@@ -149,23 +153,6 @@ def result_report(result, duration_s, step_ns, wall_s, report_at_s=CYCLE_END_S):
                      "real_time": False, "in_process": True, "step_s": step_ns * 1e-9,
                      "wall_s": wall_s, "simulator": dict(result.stats)}
     return report
-=======
-    result = simulate(params, case, duration_s=until_s, step_ns=step_ns, support_forces=loads)
-    report = node_report(result.acceleration, result.accel_time_ns, until_s)
-    report["run"] = {"case": result.case, "duration_s": float(duration_s), "report_time_s": until_s,
-                     "real_time": False, "in_process": True, "step_s": step_ns * 1e-9,
-                     "wall_s": time.perf_counter() - wall0, "simulator": dict(result.stats)}
-    if not loads:
-        return report, None
-    out = {"schema": "crane_twin.loads/1", "case": result.case, "duration_s": until_s,
-           "loads_rate_hz": result.loads_rate_hz,
-           "frames": "joint j: the wrench link j receives at its joint, in its own frame crane/<link>; "
-                     "supports: world axes",
-           "joints": load_figures(result),
-           "base_support_force_max": np.linalg.norm(result.base_support_force, axis=2).max(axis=0).tolist(),
-           "seat_support_force_max": np.linalg.norm(result.seat_support_force, axis=2).max(axis=0).tolist()}
-    return report, out
->>>>>>> loads
 
 
 def run_case_in_process(task):
