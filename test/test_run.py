@@ -21,6 +21,7 @@ from crane_twin.bag import open_bag, read_vectors
 from crane_twin.comfort import evaluate
 from crane_twin.model.parameters import load_parameters
 from crane_twin.model.simulator import LOCATIONS, simulate
+from crane_twin.robot.frames import LOAD_TOPICS
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 CASE = "D1-F2-d20-F"
@@ -78,6 +79,24 @@ def test_ros_run_equals_in_process_simulate(runs, reference):
     assert online["run"]["case"] == CASE
 
 
+def test_loads_topics_equal_simulates_loads(runs, reference):
+    """/crane/loads/<joint> carries simulate's reaction force and moment, link frame, stamps and all."""
+    reader = open_bag(runs[0] / "run.mcap")
+    assert reference.loads_time_ns.size == int(DURATION_S * 200)
+    for j, (topic, frame) in enumerate(LOAD_TOPICS.items()):
+        for field, expected in (("wrench.force", reference.reaction_force), ("wrench.torque", reference.reaction_moment)):
+            stamps, _, values = read_vectors(reader, topic, field)
+            np.testing.assert_array_equal(stamps, reference.loads_time_ns)
+            np.testing.assert_allclose(values, expected[:, j], rtol=1e-9, atol=0)
+    frames = {}
+    for topic, _type, data, _log in reader.messages():
+        if topic in LOAD_TOPICS and topic not in frames:
+            # CDR: 4-byte encapsulation, stamp (sec, nanosec), then frame_id as length + bytes + NUL
+            length = int.from_bytes(data[12:16], "little")
+            frames[topic] = bytes(data[16:16 + length - 1]).decode()
+    assert frames == LOAD_TOPICS
+
+
 def test_two_runs_give_the_same_figures(runs):
     a, b = (open_bag(r / "run.mcap") for r in runs)
     for topic in [f"/crane/{loc}/imu" for loc in LOCATIONS] + [f"/crane/comfort/weighted/{loc}" for loc in LOCATIONS]:
@@ -103,7 +122,8 @@ def test_no_message_is_lost(runs):
                 # the viewers' topics: running RMS with the diagnostics, TF per joint sample (derived
                 # from the joint states where tf2_msgs is missing), markers at 30 Hz from t = 1 ms on
                 **{f"/crane/comfort/running_rms/{loc}": int(DURATION_S * 10) for loc in LOCATIONS},
-                "/tf": n_joint, "/tf_static": 1, "/robot_description": 1, "/crane/markers": int(DURATION_S * 30) + 1}
+                "/tf": n_joint, "/tf_static": 1, "/robot_description": 1, "/crane/markers": int(DURATION_S * 30) + 1,
+                **dict.fromkeys(LOAD_TOPICS, int(DURATION_S * 200))}
     assert counts == expected
     # and each stream is complete and in order: consecutive stamps one period apart
     stamps, _, _ = read_vectors(reader, "/crane/seat/imu")
