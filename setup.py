@@ -33,7 +33,7 @@ CORE_FLAGS = ["-O3", "-ffp-contract=off", "-fno-math-errno"]
 # What the compiled core is built from, for cache keys of its results (the static equilibrium).
 BUILD_ID = hashlib.sha256(b"\0".join([p.read_bytes() for p in CORE_SOURCES] + [" ".join(CORE_FLAGS).encode()]))
 CORE_EXTENSION = Pybind11Extension(
-    "crane_twin.model._core",
+    "crane_twin._core",
     [str((CORE / "bindings.cpp").relative_to(HERE))],
     include_dirs=[str(CORE.relative_to(HERE))],
     depends=[str(p.relative_to(HERE)) for p in CORE_SOURCES],
@@ -59,7 +59,7 @@ NODES = {
     "trajectory": "crane_twin.nodes.trajectory:main",
     "comfort": "crane_twin.nodes.comfort:main",
     "recorder": "crane_twin.nodes.recorder:main",
-    "replay": "crane_twin.nodes.replay:main",
+    "replay": "crane_twin.cli.replay:node_main",
     "viewer": "crane_twin.nodes.viewer:main",
 }
 

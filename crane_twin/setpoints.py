@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_twin.model import kernels
+from crane_twin import kernels
 
 __all__ = ["SetpointInterpolator", "quintic_hermite"]
 

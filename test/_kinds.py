@@ -39,7 +39,7 @@ PROCESS_COMMANDS = {"run": "ros", "replay": "ros", "study": "ros", "sweep": "pro
 #: Product modules whose functions start node processes.
 ROS_RUNNERS = ("crane_twin.cli.run", "crane_twin.cli.replay", "crane_twin.study.runner")
 #: Modules whose functions start child processes.
-PROCESS_MODULES = ("subprocess", "multiprocessing", "concurrent.futures", "crane_twin.study.executor",
+PROCESS_MODULES = ("subprocess", "multiprocessing", "concurrent.futures", "crane_twin.runtime.executor",
                    "crane_twin.design.sweep", "crane_twin.design.optimize", "dask", "distributed")
 #: rclpy's modules that make a participant (messages, QoS and serialization do not).
 RCLPY_STARTERS = ("rclpy.node", "rclpy.executors", "rclpy.context")

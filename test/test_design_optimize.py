@@ -44,7 +44,7 @@ def grid(tmp_path_factory):
     from crane_twin.design.sweep import plan_sweep, run_sweep
     from crane_twin.design.variants import parse_vary
     from crane_twin.model.parameters import load_parameters
-    from crane_twin.study.executor import LocalExecutor
+    from crane_twin.runtime.executor import LocalExecutor
 
     plan = plan_sweep(load_parameters(), [parse_vary(f"{PATH}={LOW:g}:{HIGH:g}:41")], [CASE], duration_s=DURATION)
     store = ResultStore(tmp_path_factory.mktemp("grid"))

@@ -11,23 +11,26 @@ import pytest
 #: independent of each other).
 LAYERS = [
     ("cli",),
-    ("nodes", "view"),
+    ("nodes",),
+    ("view",),
     ("study",),
     ("design",),
     ("runtime",),
-    ("report", "fatigue"),
+    ("report",),
+    ("fatigue",),
     ("robot", "bag"),
     ("comfort",),
     ("model",),
     ("cycle",),
+    ("drives",),
     ("setpoints",),
-    ("outputs", "cases", "safeyaml"),
-    ("common",),
+    ("kernels",),
+    ("outputs", "cases", "safeyaml", "stop"),
     ("errors",),
 ]
 #: Packages that must run without a ROS install.
 ROS_FREE = ("model", "comfort", "bag", "report", "design", "study", "robot", "runtime", "fatigue",
-            "cycle", "setpoints", "outputs", "common", "cases")
+            "cycle", "drives", "setpoints", "kernels", "outputs", "cases", "stop")
 
 
 @pytest.fixture(scope="module")

@@ -164,7 +164,7 @@ def test_the_example_controller_drives_the_twin_at_its_ticks(runs):
     from trajectory_msgs.msg import JointTrajectory
     from crane_twin.model.parameters import load_parameters
     from crane_twin.nodes.convert import time_ns, trajectory_knots
-    from crane_twin.nodes.pipeline import TwinStream
+    from crane_twin.runtime.pipeline import TwinStream
     bag = runs["a"] / "run.mcap"
     answers = {}
     for data in raw(bag, "/crane/drive_setpoints"):

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from crane_twin.model.kernels import lugre_advance, lugre_stage
+from crane_twin.kernels import lugre_advance, lugre_stage
 from crane_twin.model.lugre import (
     CANUDAS_1995, friction_row, prescribed_motion_force, spring_pulled_mass, steady_state_force,
 )

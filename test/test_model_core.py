@@ -1,4 +1,4 @@
-"""The compiled core (crane_twin.model._core): built from the sources in the tree, strict about its arguments,
+"""The compiled core (crane_twin._core): built from the sources in the tree, strict about its arguments,
 and what a run loads instead of numba."""
 import hashlib
 import json
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from crane_twin.model import kernels as K
+from crane_twin import kernels as K
 from crane_twin.model import load_parameters
 from crane_twin.model.arrays import build_arrays
 

@@ -4,7 +4,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from crane_twin.model import kernels as K
+from crane_twin import kernels as K
 from crane_twin.model import Simulator, load_parameters
 
 

@@ -8,7 +8,7 @@ from crane_twin.model import Simulator, load_parameters
 from crane_twin.model.loads import bending_moment, force_magnitude, support_force_history
 from crane_twin.model.simulator import simulate
 from crane_twin.robot.frames import CRANE_JOINTS, JOINT_LINK_FRAMES, LOAD_TOPICS
-from crane_twin.study.inprocess import simulated_case
+from crane_twin.runtime.inprocess import simulated_case
 
 LINKS = ("column", "boom", "jib", "telescope", "hanger", "rotator", "grapple")
 DURATION = 0.2  # s: the cycle's first motion starts at 2 s, so the run stays at rest

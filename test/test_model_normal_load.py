@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from crane_twin.model import kernels as K
+from crane_twin import kernels as K
 from crane_twin.model import Simulator, load_parameters
 from crane_twin.model.simulator import static_equilibrium
 

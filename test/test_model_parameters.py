@@ -117,6 +117,6 @@ def test_loading_parameters_does_not_load_the_compiled_core():
     import sys
 
     code = ("import sys; from crane_twin.model import load_parameters; load_parameters(); "
-            "print('numba' in sys.modules, 'crane_twin.model._core' in sys.modules)")
+            "print('numba' in sys.modules, 'crane_twin._core' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]

@@ -11,7 +11,7 @@ import yaml
 
 from crane_twin.cycle import DRIVE_NAMES, operating_cycle
 from crane_twin.model.simulator import simulate
-from crane_twin.nodes.pipeline import TwinStream, allowed_rates
+from crane_twin.runtime.pipeline import TwinStream, allowed_rates
 
 CASE = "D1-F2-d20-F"
 ROOT = Path(__file__).resolve().parents[1]

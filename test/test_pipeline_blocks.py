@@ -5,7 +5,7 @@ import copy
 import numpy as np
 
 from crane_twin.model.simulator import simulate
-from crane_twin.nodes.pipeline import TwinStream
+from crane_twin.runtime.pipeline import TwinStream
 
 CASE = "D1-F2-d20-F"
 FIELDS = ("accel_time_ns", "joint_time_ns", "q", "qd", "effort", "loads_time_ns", "force", "moment")

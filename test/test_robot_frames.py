@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from crane_twin.model import kernels as K
+from crane_twin import kernels as K
 from crane_twin.model.arrays import build_arrays
 from crane_twin.model.reference import ReferenceModel
 from crane_twin.model.simulator import COORDINATE_NAMES, LOCATIONS

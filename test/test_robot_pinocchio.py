@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 from crane_twin.model import Simulator
-from crane_twin.model import kernels as K
+from crane_twin import kernels as K
 from crane_twin.model.arrays import DRIVEN_JOINTS
 from crane_twin.robot import frames as F
 from crane_twin.robot.urdf import urdf_xml

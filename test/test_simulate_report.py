@@ -6,7 +6,8 @@ import json
 from crane_twin.cli import main
 from crane_twin.model.parameters import load_parameters
 from crane_twin.report.render import to_json
-from crane_twin.study.inprocess import report_figures, simulated_report
+from crane_twin.runtime.inprocess import simulated_report
+from crane_twin.study.inprocess import report_figures
 
 CASE = "D1-F2-d20-F"
 

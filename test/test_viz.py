@@ -25,7 +25,7 @@ from rosbags.typesys import Stores, get_typestore
 from crane_twin.bag import open_bag
 from crane_twin.bag.decode import decode_string, decode_tf_message
 from crane_twin.bag.transforms import read_transforms
-from crane_twin.model import kernels as K
+from crane_twin import kernels as K
 from crane_twin.model.arrays import build_arrays
 from crane_twin.model.simulator import simulate
 from crane_twin.view.server import SUBPROTOCOL

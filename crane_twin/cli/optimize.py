@@ -85,7 +85,7 @@ def run(args) -> int:
     from crane_twin.design.store import ResultStore, check_results_folder
     from crane_twin.design.sweep import parse_cases
     from crane_twin.model.parameters import load_parameters
-    from crane_twin.study.executor import make_executor
+    from crane_twin.runtime.executor import make_executor
 
     try:
         import optuna

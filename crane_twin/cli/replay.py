@@ -66,3 +66,19 @@ def run(args):
     if node.interrupted and not (args.loop and received == signal.SIGINT):
         return 128 + received
     return PARTIAL if warnings else SUCCESS
+
+
+def node_main(args=None):
+    """``ros2 run crane_twin replay <bag> [--rate R] ...``: the same as ``crane-twin replay``.
+
+    The node's console script lives here, above the nodes, so that the
+    nodes layer never imports the CLI.
+    """
+    # Here, not at the top: the CLI starts without rclpy, and crane_twin.cli's
+    # __init__ imports this module (one package, not a layer crossed).
+    import rclpy.utilities
+
+    from crane_twin.cli import main as cli_main
+
+    argv = rclpy.utilities.remove_ros_args(list(sys.argv if args is None else ["replay", *args]))
+    sys.exit(cli_main(["replay", *argv[1:]]))

@@ -8,10 +8,10 @@ import numpy as np
 
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
-from crane_twin.nodes.rates import STEP_RATE_HZ
+from crane_twin.runtime.rates import STEP_RATE_HZ
 from crane_twin.errors import ConfigError, SignalError
 from crane_twin.report.render import headline, to_json
-from crane_twin.study.inprocess import result_report
+from crane_twin.runtime.inprocess import result_report
 from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
 from crane_twin.cli.options import NUMBERS, add_out_arguments, number
 

@@ -80,7 +80,7 @@ def select_cases(patterns):
 
 
 def run(args):
-    from crane_twin.study.executor import make_executor
+    from crane_twin.runtime.executor import make_executor
     from crane_twin.study.inprocess import config_argument, run_case_in_process
     from crane_twin.study.progress import Progress
     from crane_twin.study.runner import CaseOutcome, CaseTask, run_case

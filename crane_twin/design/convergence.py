@@ -116,7 +116,7 @@ def check_convergence(params, case, duration_s=None, *, baseline=None, tolerance
         those at min(13 s, duration), as in ``crane-twin run``.
     baseline : dict, optional
         The comfort report already computed at ``step_ns`` (``report.json`` of
-        ``crane-twin run``, :func:`crane_twin.study.inprocess.simulated_report`),
+        ``crane-twin run``, :func:`crane_twin.runtime.inprocess.simulated_report`),
         so that it is not computed again. Default: computed here.
     tolerance : float
         Largest relative change called converged (default 0.02).
@@ -131,7 +131,7 @@ def check_convergence(params, case, duration_s=None, *, baseline=None, tolerance
     from crane_twin.cycle import RUN_DURATION_S
     from crane_twin.errors import ConfigError
     from crane_twin.model.simulator import DT_NS
-    from crane_twin.study.inprocess import simulated_report
+    from crane_twin.runtime.inprocess import simulated_report
 
     if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
         raise ConfigError(f"tolerance must be a positive relative change such as 0.02, got {tolerance!r}")

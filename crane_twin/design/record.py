@@ -158,7 +158,7 @@ def comfort_report(result, end_s: float = CYCLE_END_S) -> dict:
     samples (ISO 2631-1, the four locations, the 1 kHz dynamic accelerations
     stamped up to ``min(end_s, duration)``), as one batch
     (:func:`crane_twin.comfort.evaluate`): the node's 10 ms blocks
-    (:func:`crane_twin.study.inprocess.node_report`) sum in another order
+    (:func:`crane_twin.runtime.inprocess.node_report`) sum in another order
     and cost ~0.3 s of CPU per 4 s run here, a quarter of the simulation;
     the indices agree to round-off (within 2e-15 relative, docs/design.md).
 
@@ -177,7 +177,7 @@ def comfort_report(result, end_s: float = CYCLE_END_S) -> dict:
 
 def _seat_deflections(params, case, q):
     """Spring deflections (n, 4 mounts, 3) [m] of the seat supports, column-frame axes."""
-    from crane_twin.model import kernels as K
+    from crane_twin import kernels as K
     from crane_twin.model.arrays import build_arrays
 
     arrays = build_arrays(params, case)

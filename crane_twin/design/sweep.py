@@ -4,7 +4,7 @@
 (axes, design, cases, duration; a variant that fails the parameter
 validation is not an input error, it becomes an "invalid" row).
 :func:`run_sweep` evaluates the plan's missing keys through a
-:class:`crane_twin.study.executor.Executor` and adds each row to the
+:class:`crane_twin.runtime.executor.Executor` and adds each row to the
 :class:`~crane_twin.design.store.ResultStore` as it finishes. A row depends
 on its task only, so the results are the same for any executor and any
 number of workers (the store's order, completion order, is the only
@@ -132,7 +132,7 @@ def plan_sweep(params, axes, cases, *, design="grid", samples=None, seed=0, dura
 
 
 def sweep_executor(jobs, dask_address=None):
-    """The executor of a sweep: :func:`crane_twin.study.executor.make_executor` with
+    """The executor of a sweep: :func:`crane_twin.runtime.executor.make_executor` with
     :data:`WORKER_MODULES` preloaded in the local workers' forkserver.
 
     The preload applies if this process has not started a forkserver yet
@@ -140,7 +140,7 @@ def sweep_executor(jobs, dask_address=None):
     """
     import multiprocessing
 
-    from crane_twin.study.executor import make_executor
+    from crane_twin.runtime.executor import make_executor
 
     if not dask_address:
         multiprocessing.get_context("forkserver").set_forkserver_preload(WORKER_MODULES)

@@ -1,6 +1,6 @@
 """Pack validated parameters and a load case into the compiled core's tables.
 
-Layouts (what :class:`crane_twin.model.kernels.Model` reads; names in ``core/model.hpp``):
+Layouts (what :class:`crane_twin.kernels.Model` reads; names in ``core/model.hpp``):
 
 bodies (9, 13)   mass, com (3, body frame), inertia about com (3x3, body frame);
                  rows: base, links 1..7, seat
@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from crane_twin.cases import parse_case
-from crane_twin.model import kernels
+from crane_twin import kernels
 
 __all__ = ["ModelArrays", "build_arrays", "link7_inertia", "LINK_NAMES", "POINT_CARRIER"]
 

@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from crane_twin.model import diskcache, kernels
+from crane_twin import kernels
+from crane_twin.model import diskcache
 
 __all__ = ["Decimator", "antialias_sos"]
 

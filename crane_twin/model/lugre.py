@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_twin.model import kernels
+from crane_twin import kernels
 
 __all__ = ["friction_row", "stribeck_force", "steady_state_force", "prescribed_motion_force", "spring_pulled_mass", "CANUDAS_1995"]
 

@@ -20,7 +20,7 @@ import numpy as np
 from crane_twin.cases import parse_case
 from crane_twin.cycle import DRIVE_NAMES, RUN_DURATION_S, operating_cycle
 from crane_twin.errors import ConfigError, SimulationDiverged
-from crane_twin.model import kernels as K
+from crane_twin import kernels as K
 from crane_twin.model.arrays import DRIVEN_JOINTS, LOCATIONS, build_arrays
 from crane_twin.model.decimation import Decimator
 from crane_twin.model.loads import LOADS_DECIMATION, support_force_history

@@ -45,7 +45,7 @@ from trajectory_msgs.msg import JointTrajectory
 from crane_twin.errors import ConfigError, CraneTwinError
 from crane_twin.nodes.convert import NS, time_ns, trajectory_knots
 from crane_twin.nodes.flow import publishers_matched
-from crane_twin.nodes.rates import STEP_RATE_HZ
+from crane_twin.runtime.rates import STEP_RATE_HZ
 
 __all__ = ["ANSWER_TOPIC", "ANSWER_QOS", "LockStep", "LockstepError", "lockstep_block_steps"]
 
@@ -111,7 +111,7 @@ class LockStep:
     ----------
     node : rclpy.node.Node
         The simulator node (its executor runs the answers' callback).
-    stream : crane_twin.nodes.pipeline.TwinStream
+    stream : crane_twin.runtime.pipeline.TwinStream
         Where answers go (:meth:`TwinStream.replace`), holding ``lock``.
     lock : threading.Lock
         The simulator's lock between setpoint replacement and integration.

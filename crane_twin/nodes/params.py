@@ -17,7 +17,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
 from crane_twin.errors import ConfigError
-from crane_twin.nodes.rates import STEP_RATE_HZ, allowed_rates
+from crane_twin.runtime.rates import STEP_RATE_HZ, allowed_rates
 
 __all__ = ["ParameterSet", "check_rate", "check_positive", "check_choice", "rate_reason"]
 

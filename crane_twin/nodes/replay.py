@@ -329,14 +329,6 @@ class ReplayNode(Node):
             publisher.wait_for_all_acked(deadline)
 
 
-def main(args=None):
-    """``ros2 run crane_twin replay <bag> [--rate R] ...``: the same as ``crane-twin replay``."""
-    from crane_twin.cli import main as cli_main
-
-    argv = rclpy.utilities.remove_ros_args(list(sys.argv if args is None else ["replay", *args]))
-    sys.exit(cli_main(["replay", *argv[1:]]))
-
-
 def run(bag_path, options, ros_args=None, view_port=None):
     """Init rclpy, replay, shut down (the node ``main()`` of the style guide).
 

@@ -5,7 +5,7 @@ arrival. By default the node waits (with a deadline) for the drive
 trajectory on ``/crane/drive_setpoints`` (the trajectory node publishes the
 whole cycle ahead of time, latched) and for its consumers, then integrates
 with the same interpolator and decimators as ``crane-twin simulate``
-(:class:`crane_twin.nodes.pipeline.TwinStream`). Later JointTrajectory
+(:class:`crane_twin.runtime.pipeline.TwinStream`). Later JointTrajectory
 messages replace the rest of earlier ones (ros2_control's semantics; a zero
 ``header.stamp`` means "now", the current simulation time). With
 ``wait_for_setpoints: false`` it starts at once, holding the first knot.
@@ -60,7 +60,7 @@ from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
-from crane_twin.nodes.pipeline import STEP_RATE_HZ, TwinStream
+from crane_twin.runtime.pipeline import STEP_RATE_HZ, TwinStream
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
 from crane_twin.model.loads import LOADS_DECIMATION
 from crane_twin.robot.frames import LOAD_TOPICS

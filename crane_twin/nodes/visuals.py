@@ -165,7 +165,7 @@ class TwinVisuals:
         return urdf_xml(params, case)
 
     def publish(self, block) -> None:
-        """Markers and TF of one :class:`crane_twin.nodes.pipeline.StreamBlock`."""
+        """Markers and TF of one :class:`crane_twin.runtime.pipeline.StreamBlock`."""
         if self._tf is not None and len(block.joint_time_ns):
             for data in self.source.moving_messages(block.joint_time_ns, block.q):
                 self._tf.publish(data)

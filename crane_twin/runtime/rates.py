@@ -1,8 +1,8 @@
 """The integration rate and the output rates allowed by it, without importing the model.
 
-Kept apart from :mod:`crane_twin.nodes.pipeline` so that nodes that only
+Kept apart from :mod:`crane_twin.runtime.pipeline` so that nodes that only
 check rates (comfort, recorder) do not load the compiled model at start-up.
-:mod:`crane_twin.nodes.pipeline` checks that this agrees with the model's step.
+:mod:`crane_twin.runtime.pipeline` checks that this agrees with the model's step.
 """
 __all__ = ["STEP_RATE_HZ", "allowed_rates"]
 

@@ -18,7 +18,7 @@ Pinocchio keeps one algorithm per file:
 ``integrator.hpp`` RK4 over a block of steps
 ``decimate.hpp``   the anti-alias decimator's second-order sections
 ``setpoints.hpp``  quintic Hermite setpoints from trajectory knots
-``bindings.cpp``   the Python module ``crane_twin.model._core``
+``bindings.cpp``   the Python module ``crane_twin._core``
 =================  ==========================================================
 
 setuptools' ``build_ext`` compiles them when the package is installed
@@ -28,7 +28,7 @@ was never built fails here with one line saying how to build it.
 the sources and compiler flags), for cache keys of results computed by it.
 """
 try:
-    from crane_twin.model._core import (BUILD_ID, STATE_SIZE, Data, Model, advance_block, dynamics, energy,
+    from crane_twin._core import (BUILD_ID, STATE_SIZE, Data, Model, advance_block, dynamics, energy,
                                         evaluate_knots, evaluate_state, frames, kinematics_and_bias,
                                         lugre_advance, lugre_stage, prescribed_motion, quaternion, sos_decimate,
                                         spring_pulled_mass)

@@ -23,13 +23,13 @@ from crane_twin.cycle import DRIVE_JOINT_INDEX, DRIVE_NAMES
 from crane_twin.model.decimation import Decimator
 from crane_twin.model.loads import LOADS_DECIMATION
 from crane_twin.model.simulator import COORDINATE_NAMES, DT_NS, LOCATIONS, Simulator
-from crane_twin.nodes.rates import STEP_RATE_HZ, allowed_rates
+from crane_twin.runtime.rates import STEP_RATE_HZ, allowed_rates
 from crane_twin.setpoints import SetpointInterpolator
 
 __all__ = ["STEP_RATE_HZ", "StreamBlock", "TwinStream", "allowed_rates", "effort_columns"]
 
 if STEP_RATE_HZ * DT_NS != 1_000_000_000:  # pragma: no cover - guards a change of the model's step
-    raise ImportError(f"crane_twin.nodes.rates.STEP_RATE_HZ = {STEP_RATE_HZ} disagrees with DT_NS = {DT_NS} ns")
+    raise ImportError(f"crane_twin.runtime.rates.STEP_RATE_HZ = {STEP_RATE_HZ} disagrees with DT_NS = {DT_NS} ns")
 
 #: Column of each drive among the 19 coordinates (the 6 base coordinates come first).
 effort_columns = tuple(6 + j for j in DRIVE_JOINT_INDEX)
