@@ -122,9 +122,30 @@ class _Reader:
                   and isinstance(node.value, ast.Name) and node.value.id == "rclpy"):
                 found.add("ros")
             elif isinstance(node, ast.Call):
-                found |= _cli_call_kinds(node, names)
+                kind = _cli_call_kinds(node, names)
+                if kind is None:  # main(argv) with argv built elsewhere: the commands named around it
+                    found |= {PROCESS_COMMANDS[w] for w in self.command_words(func, tree)}
+                else:
+                    found |= kind
         self._seen[code] = found
         return found
+
+    def command_words(self, func, tree) -> set[str]:
+        """Process-starting commands named in ``func`` or in the test functions it calls.
+
+        A command is a string constant that starts a list (``["run", ...]``)
+        or is a call's first argument (``_argv("run", out)``).
+        """
+        words = _first_words(tree)
+        names = getattr(func, "__globals__", {})
+        for node in ast.walk(tree):
+            obj = names.get(node.id) if isinstance(node, ast.Name) else None
+            if inspect.isfunction(obj) and _is_test_code(obj) and obj is not func:
+                try:
+                    words |= _first_words(ast.parse(textwrap.dedent(inspect.getsource(obj))))
+                except (OSError, TypeError, SyntaxError):
+                    pass
+        return words
 
     def _name_kinds(self, name: str, names: dict) -> set[str]:
         if name in PROCESS_NAMES:
@@ -146,15 +167,33 @@ class _Reader:
         return set()
 
 
-def _cli_call_kinds(call: ast.Call, names: dict) -> set[str]:
-    """``main(["run", ...])`` (``crane_twin.cli.main`` under any name): the kind of the command it runs."""
+def _first_words(tree) -> set[str]:
+    found = set()
+    for node in ast.walk(tree):
+        first = None
+        if isinstance(node, (ast.List, ast.Tuple)) and node.elts:
+            first = node.elts[0]
+        elif isinstance(node, ast.Call) and node.args:
+            first = node.args[0]
+        if isinstance(first, ast.Constant) and first.value in PROCESS_COMMANDS:
+            found.add(first.value)
+    return found
+
+
+def _cli_call_kinds(call: ast.Call, names: dict) -> set[str] | None:
+    """``main(["run", ...])`` (``crane_twin.cli.main`` under any name): the kind of the command it runs.
+
+    ``None`` for a CLI call whose arguments are not a literal list (the caller looks around it).
+    """
     func = call.func
     name = func.id if isinstance(func, ast.Name) else func.attr if isinstance(func, ast.Attribute) else ""
     target = names.get(name) if isinstance(func, ast.Name) else None
     is_cli = name == "main" or (getattr(target, "__module__", None) == "crane_twin.cli"
                                 and getattr(target, "__name__", None) == "main")
-    if not is_cli or not call.args or not isinstance(call.args[0], (ast.List, ast.Tuple)):
+    if not is_cli or not call.args:
         return set()
+    if not isinstance(call.args[0], (ast.List, ast.Tuple)):
+        return None
     elts = call.args[0].elts
     if not elts or not isinstance(elts[0], ast.Constant) or elts[0].value not in PROCESS_COMMANDS:
         return set()
@@ -277,7 +316,6 @@ def pytest_runtest_protocol(item, nextitem):
 
 def _unmarked_report(item, started):
     """A failure report for a test that started something its code did not show."""
-    from _pytest.reports import TestReport
-    return TestReport(item.nodeid, item.location, {}, "failed",
+    return pytest.TestReport(item.nodeid, item.location, {}, "failed",
                       f"{item.nodeid} started {started[0]!r} ({len(started)} in all) but its code was read "
                       "as starting no process: extend test/_kinds.py so it is marked", "teardown", [])
