@@ -178,7 +178,7 @@ def test_loop_repeats_until_interrupted(ros, tmp_path):
     finally:
         listener.close()
     assert proc.returncode == 0, err
-    assert "(interrupted)" in out
+    assert "(interrupted by SIGINT)" in out
     values = [a[2] for a in listener.arrivals[TOPICS[0]]]
     assert len(values) >= 100
     assert values[:80] == [float(k % 40) for k in range(80)]  # pass after pass, from the start

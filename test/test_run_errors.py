@@ -32,8 +32,9 @@ def _untouched(out):
 @pytest.mark.parametrize("argv, words", [
     (["run", "--case", "D9-F1-d0-F"], ["'D9-F1-d0-F'", *CASE_NAMES]),
     (["run", "--config", "/nonexistent.yaml"], ["--config /nonexistent.yaml", "no such file", "crane.yaml"]),
-    (["analyze", "/etc/hostname"], ["/etc/hostname", "not an MCAP file", ".mcap file or a rosbag2 directory"]),
-    (["analyze", "missing.mcap"], ["missing.mcap", "does not exist", ".mcap file or a rosbag2 directory"]),
+    # --overwrite: X holds files analyze did not write, which alone would be refused first
+    (["analyze", "/etc/hostname", "--overwrite"], ["/etc/hostname", "not an MCAP file", ".mcap file or a rosbag2 directory"]),
+    (["analyze", "missing.mcap", "--overwrite"], ["missing.mcap", "does not exist", ".mcap file or a rosbag2 directory"]),
     (["study", "--case", "NOPE"], ["'NOPE'", *CASE_NAMES]),
 ])
 def test_a_user_error_is_one_clear_line_and_leaves_the_output_alone(argv, words, out, capsys):

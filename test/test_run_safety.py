@@ -22,6 +22,7 @@ import pytest
 
 from crane_twin.bag import open_bag, read_vectors
 from crane_twin.bag.check import inspect_bag
+from crane_twin.outputs import manifest_name
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 CASE = "D1-F2-d20-F"
@@ -73,7 +74,8 @@ def test_a_complete_run_replaces_the_folder_whole_and_leases_a_domain(tmp_path):
     assert "(leased: free on this host" in result.stderr
     assert "finished MCAP, " in result.stderr and "(checked: footer, summary, every chunk)" in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no staging, backup or partial left
-    assert sorted(p.name for p in out.iterdir()) == ["logs", "metadata.yaml", "report.json", "run.mcap"]
+    assert sorted(p.name for p in out.iterdir()) == [manifest_name("run"), "logs", "metadata.yaml", "report.json",
+                                                     "run.mcap"]
     assert (out / "logs" / "simulator.log").read_bytes() != b"\x00earlier\x01"
     # The staging folder's name is in no output that names files (the logs say where a node wrote).
     assert ".staging-" not in (out / "report.json").read_text()

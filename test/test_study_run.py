@@ -26,16 +26,22 @@ def test_study_of_two_cases_in_parallel(tmp_path):
     assert "2/2 done" in result.stderr and "ETA" in result.stderr
     study = json.loads((tmp_path / "study.json").read_text())
     assert study["failed"] == []
-    domains = set()
+    domains, resting = set(), False
     for case in ("D1-F2-d20-F", "D1-F2-d0-F"):
         directory = tmp_path / case
         assert list(directory.glob("*.mcap")) or list(directory.glob("*/*.mcap"))
         report = json.loads((directory / "report.json").read_text())
         assert study["cases"][case]["sv_rms"] == pytest.approx(report["sv_rms"])
         domains.add(study["cases"][case]["domain_id"])
+        resting |= bool(report["at_rest"])
     assert len(domains) == 2  # concurrent runs never share a ROS domain
-    claims = {c["claim"].split(" (")[0]: c["status"] for c in study["claims"]}
-    assert claims["Set-2 with d = 20 cm far worse than d = 0"] in ("agrees", "differs")
+    claims = {c["claim"].split(" (")[0]: c for c in study["claims"]}
+    offset = claims["Set-2 with d = 20 cm far worse than d = 0"]
+    # 2 s: the crane has not moved yet, so there is no SV_RMS to compare (issue 18: no ratio of noise)
+    if resting:
+        assert offset["status"] == "not evaluated" and "at rest" in offset["detail"], offset
+    else:
+        assert offset["status"] in ("agrees", "differs")
     assert (tmp_path / "fig11.png").stat().st_size > 0
 
 

@@ -194,6 +194,10 @@ def _missing(claim, needed, reports):
     absent = [c for c in needed if reports.get(c) is None]
     if absent:
         return ClaimCheck(claim, "not evaluated", f"needs case(s) {', '.join(absent)}, not in this study's results")
+    resting = [c for c in needed if reports[c].get("at_rest")]
+    if resting:
+        return ClaimCheck(claim, "not evaluated", f"case(s) {', '.join(resting)} at rest: the record ends before "
+                                                  f"the crane moves (no SV_RMS)")
     return None
 
 
@@ -240,9 +244,10 @@ def check_empty_not_uncomfortable(reports):
     """The empty crane is "not uncomfortable": SV_RMS < 0.315 m/s² for every
     empty (``-E``) case of the study (paper: 0.25 m/s², both friction sets)."""
     claim = "empty crane 'not uncomfortable' (paper: SV_RMS = 0.25 m/s² with either friction set)"
-    empty = {c: _sv(reports, c) for c in sorted(reports) if c.endswith("-E") and reports[c] is not None}
+    empty = {c: _sv(reports, c) for c in sorted(reports) if c.endswith("-E") and _sv(reports, c) is not None}
     if not empty:
-        return ClaimCheck(claim, "not evaluated", "no empty-crane (-E) case in this study's results")
+        return ClaimCheck(claim, "not evaluated", "no empty-crane (-E) case with an SV_RMS in this study's results "
+                                                  "(none ran, or each is at rest)")
     worst_case = max(empty, key=lambda c: empty[c])
     worst = empty[worst_case]
     friction = ""

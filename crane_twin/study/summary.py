@@ -202,14 +202,17 @@ def observations(study):
         if parts:
             out.append(f"{case}: " + ", ".join(parts) + ".")
     cases = study["cases"]
-    loaded = [c for c in ("D1-F1-d0-F", "D1-F2-d20-F") if cases.get(c, {}).get("ok")]
+    def moving(case):  # a case that ran and has an SV_RMS (not at rest)
+        return cases.get(case, {}).get("ok") and cases[case].get("sv_rms")
+
+    loaded = [c for c in ("D1-F1-d0-F", "D1-F2-d20-F") if moving(c)]
     if len(loaded) == 2:
         ours = cases["D1-F2-d20-F"]["sv_rms"] / cases["D1-F1-d0-F"]["sv_rms"]
         paper = PAPER_TABLES["D1-F2-d20-F"]["sv_rms"] / PAPER_TABLES["D1-F1-d0-F"]["sv_rms"]
         out.append(f"Friction Set-2 with d = 20 cm against Set-1 with d = 0 (Tables 8 / 7): SV_RMS ×{ours:.2f} in "
                    f"ours, ×{paper:.2f} in the paper.")
     damped = [(c, c.replace("D1-", "D0-", 1)) for c in cases if c.startswith("D1-")]
-    pairs = [(a, b) for a, b in damped if cases.get(a, {}).get("ok") and cases.get(b, {}).get("ok")]
+    pairs = [(a, b) for a, b in damped if moving(a) and moving(b)]
     if pairs:
         ratios = [cases[b]["sv_rms"] / cases[a]["sv_rms"] for a, b in pairs]
         out.append(f"Seat without damping (D0) against nominal (D1): SV_RMS ×{min(ratios):.2f}-{max(ratios):.2f} "
