@@ -31,7 +31,7 @@ TEST = {
 }
 #: top-level import -> PyPI name, for packages the rosdep database has no key for (README says: pip)
 PIP_ONLY = {"mcap": "mcap", "zstandard": "zstandard", "lz4": "lz4", "dask": "dask", "distributed": "distributed",
-            "optuna": "optuna", "foxglove": "foxglove-sdk", "fatpack": "fatpack", "rainflow": "rainflow"}
+            "optuna": "optuna", "foxglove": "foxglove-sdk", "fatpack": "fatpack", "rainflow": "rainflow", "grimp": "grimp"}
 
 
 def package_keys():
