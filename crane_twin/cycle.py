@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crane_twin.cases import parse_case
+from crane_twin.constants import NS
 from crane_twin.drives import shaped_knots
 from crane_twin.setpoints import SetpointInterpolator, quintic_hermite
 
@@ -28,7 +29,6 @@ DRIVE_NAMES = ("psi_c1", "psi_c2", "psi_c3", "z_c4", "psi_c7")
 #: Index of each driven joint among the 7 crane joints (0-based).
 DRIVE_JOINT_INDEX = (0, 1, 2, 3, 6)
 
-NS = 1_000_000_000
 # The paper's cycle ends at t = 13 s and its indices use t = 13 s; runs go a
 # little further so the residual swing is seen (model_notes.md §3).
 CYCLE_END_S = 13.0

@@ -26,11 +26,11 @@ LAYERS = [
     ("setpoints",),
     ("kernels",),
     ("outputs", "cases", "safeyaml", "stop"),
-    ("errors",),
+    ("errors", "constants"),
 ]
 #: Packages that must run without a ROS install.
 ROS_FREE = ("model", "comfort", "bag", "report", "design", "study", "robot", "runtime", "fatigue",
-            "cycle", "drives", "setpoints", "kernels", "outputs", "cases", "stop")
+            "cycle", "drives", "setpoints", "kernels", "outputs", "cases", "stop", "constants")
 
 
 @pytest.fixture(scope="module")

@@ -48,7 +48,7 @@ def test_without_the_shipped_designs_scipy_designs_the_same_filters(tmp_path):
     shipped = _child(tmp_path / "shipped")
     designed = _child(cache, shipped=False)
     assert designed["scipy_signal"] and designed["digest"] == shipped["digest"]
-    assert sorted(p.name.split("-")[0] for p in cache.iterdir()) == ["antialias", "antialias", "equilibrium"]
+    assert sorted(p.name.split("-")[0] for p in cache.iterdir()) == ["antialias"] * 3 + ["equilibrium"]  # Imu, joints, loads
     assert not _child(cache, shipped=False)["scipy_signal"]  # then from the per-user cache
 
 

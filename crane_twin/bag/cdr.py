@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from crane_twin.constants import NS
 from crane_twin.errors import BagError
 
 from .msgdefs import normalize_type_name
@@ -96,7 +97,7 @@ def _decode_unit(buf, data_offset, data_length, body_size, field_offset, count):
     if big.any():
         values = values.copy()
         values[big] = raw[big].view(">f8").reshape(-1, count)
-    return sec * 1_000_000_000 + nsec, values, ok
+    return sec * NS + nsec, values, ok
 
 
 def read_vectors(reader, topic: str, field: str | None = None) -> Vectors:

@@ -14,12 +14,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from crane_twin.constants import NS
 from crane_twin.errors import BagError
 
 __all__ = ["Transform", "decode_tf_message", "decode_joint_state", "decode_joint_state_arrays", "decode_string",
            "decode_scalar", "SCALAR_TYPES"]
 
-NS = 1_000_000_000
 
 
 class _Cursor:

@@ -13,15 +13,13 @@ import math
 from collections.abc import Mapping
 from copy import deepcopy
 
+from crane_twin.comfort.weighting import WEIGHTING_NAMES, WEIGHTINGS
+from crane_twin.constants import LOCATIONS as LOCATIONS  # re-exported: the comfort layer's names
+from crane_twin.constants import SV_LOCATIONS as SV_LOCATIONS
 from crane_twin.errors import SignalError
-from crane_twin.comfort.weighting import WEIGHTINGS, WEIGHTING_NAMES
 
-#: Location names, as in ``crane_twin.model.simulator.LOCATIONS``.
-LOCATIONS = ("seat_mount", "seat", "backrest", "feet")
 #: Axes in ISO 2631-1 basicentric order: x fore-aft, y lateral, z vertical.
 AXES = ("x", "y", "z")
-#: Locations combined into SV (eqs. 3.3, 3.4) and T15 (eq. 4.1).
-SV_LOCATIONS = ("seat", "backrest", "feet")
 STANDARDS = ("iso2631-1", "bs6841")
 
 _SEAT_ISO = {"x": ("Wd", 1.0), "y": ("Wd", 1.0), "z": ("Wk", 1.0)}

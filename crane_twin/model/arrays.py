@@ -20,15 +20,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from crane_twin.cases import parse_case
 from crane_twin import kernels
+from crane_twin.cases import parse_case
+from crane_twin.constants import LOCATIONS
 
 __all__ = ["ModelArrays", "build_arrays", "link7_inertia", "LINK_NAMES", "POINT_CARRIER"]
 
 LINK_NAMES = ("column", "boom", "jib", "telescope", "hanger", "rotator", "grapple")
 #: Carrier body of each output point: 0 = column (c,1), 1 = seat.
 POINT_CARRIER = {"seat_mount": 0, "seat": 1, "backrest": 1, "feet": 0}
-LOCATIONS = ("seat_mount", "seat", "backrest", "feet")
 DRIVEN_JOINTS = (0, 1, 2, 3, 6)
 #: Friction-loop tolerance (relative change of the friction forces) and iteration cap.
 LOOP_TOL = 1e-6

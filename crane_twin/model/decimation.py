@@ -12,8 +12,8 @@ equilibrium start) has no start-up transient.
 
 The designs (sections and the unit steady state) come from scipy.signal,
 whose import costs about a second of a fresh process. Those of the factors
-a run uses (10 and 100, and 20 and 200 at half the step, the convergence
-check's) ship with the package (``antialias_designs.json``, written by
+a run uses (10, 100 and the loads stream's 50, and 20 and 200 at half the
+step, the convergence check's) ship with the package (``antialias_designs.json``, written by
 :func:`write_shipped_designs`; a test checks that they are scipy's, bit for
 bit); others are kept in the per-user cache (:mod:`crane_twin.model.diskcache`,
 keyed by the scipy version and the design).
@@ -35,7 +35,7 @@ STOPBAND_DB = 80.0
 _DESIGNS = {}  # factor -> (sos, zi) of this process
 #: The designs shipped with the package, and the factors they are for.
 SHIPPED = Path(__file__).with_name("antialias_designs.json")
-SHIPPED_FACTORS = (10, 100, 20, 200)
+SHIPPED_FACTORS = (10, 100, 50, 20, 200)
 
 
 def _design_key(factor: int) -> str:

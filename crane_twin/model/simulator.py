@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from crane_twin import kernels as K
 from crane_twin.cases import parse_case
+from crane_twin.constants import STEP_NS
 from crane_twin.cycle import DRIVE_NAMES, RUN_DURATION_S, operating_cycle
 from crane_twin.errors import ConfigError, SimulationDiverged
-from crane_twin import kernels as K
 from crane_twin.model.arrays import DRIVEN_JOINTS, LOCATIONS, build_arrays
 from crane_twin.model.decimation import Decimator
 from crane_twin.model.loads import LOADS_DECIMATION, support_force_history
@@ -37,7 +38,7 @@ COORDINATE_NAMES = (
     "psi_c1", "psi_c2", "psi_c3", "z_c4", "psi_c5", "psi_c6", "psi_c7",
     "x_s", "y_s", "z_s", "psi_s", "theta_s", "phi_s",
 )
-DT_NS = 100_000
+DT_NS = STEP_NS
 DT = DT_NS * 1e-9
 _STATE = K.STATE_SIZE  # q 19, qd 19, z 7, cached qdd 19, loop guess 19, normal loads 7
 
@@ -62,7 +63,7 @@ def check_step(step_ns, *periods_ns):
         examples = [s for s in (200_000, 100_000, 50_000, 25_000, 20_000, 12_500, 10_000)
                     if all(p % s == 0 for p in periods) and s % 2 == 0]
         raise ConfigError(
-            f"step_ns must be a positive even integer number of ns"
+            "step_ns must be a positive even integer number of ns"
             + (f" dividing the output period(s) {', '.join(f'{p} ns' for p in periods)}" if periods else "")
             + f", got {step_ns!r}; allowed e.g. "
             f"{', '.join(map(str, examples))} (default {DT_NS} = 1e-4 s)")

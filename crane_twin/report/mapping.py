@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crane_twin.constants import LOCATIONS
 from crane_twin.errors import ConfigError
 
-LOCATIONS = ("seat_mount", "seat", "backrest", "feet")
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
 

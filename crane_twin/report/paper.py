@@ -14,8 +14,10 @@ seat x, y and feet y, z); the missing cells are ``None``.
 """
 from dataclasses import dataclass
 
+from crane_twin.constants import LOCATIONS
+
 # Our location names in the column order of the paper's tables.
-TABLE_LOCATIONS = ("seat_mount", "seat", "backrest", "feet")
+TABLE_LOCATIONS = LOCATIONS
 TABLE_LOCATION_TITLES = {
     "seat_mount": "rigid seat",
     "seat": "flexible seat",

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from crane_twin.constants import NS
 from crane_twin.report.plots import save_figure
 from crane_twin.robot.frames import BODY_FRAMES, LOG_FRAME, POINT_FRAMES
 
@@ -59,7 +60,7 @@ def plot_pose(path, tree, start_ns, end_ns, instants_s=KEY_INSTANTS_S):
         period, so t = 0 is the cycle's start (each edge at its latest sample
         at or before the instant, its first one before that).
     """
-    origin = int(start_ns) - int(start_ns) % 1_000_000_000
+    origin = int(start_ns) - int(start_ns) % NS
     drawn = [t for t in instants_s if origin + t * 1e9 <= end_ns] or [0.0]
     fig = Figure(figsize=(11, 5.2), dpi=100, layout="constrained")
     side, top = fig.subplots(1, 2)

@@ -4,10 +4,9 @@ Kept apart from :mod:`crane_twin.runtime.pipeline` so that nodes that only
 check rates (comfort, recorder) do not load the compiled model at start-up.
 :mod:`crane_twin.runtime.pipeline` checks that this agrees with the model's step.
 """
-__all__ = ["STEP_RATE_HZ", "allowed_rates"]
+from crane_twin.constants import STEP_RATE_HZ
 
-#: RK4 steps per second (1e9 / DT_NS of crane_twin.model.simulator) [Hz].
-STEP_RATE_HZ = 10_000
+__all__ = ["STEP_RATE_HZ", "allowed_rates"]
 
 
 def allowed_rates():
