@@ -185,7 +185,7 @@ def main():
     parser.add_argument("--duration", type=float, default=14.0, help="simulated time [s] (crane-twin run's default)")
     parser.add_argument("--real-time-duration", type=float, default=14.0,
                         help="simulated time of each --real-time run [s]; 0 skips them")
-    parser.add_argument("--repeat", type=int, default=2, help="rounds of the CPU measurement")
+    parser.add_argument("--repeat", type=int, default=2, help="rounds of the CPU measurement (0: none)")
     parser.add_argument("--baseline", type=Path, help="another checkout of crane_twin to measure beside this one")
     parser.add_argument("--busy-unpinned", action="store_true", help="do not pin the busy loop to one CPU")
     parser.add_argument("--domain-id", type=int, default=None,
@@ -218,15 +218,18 @@ def main():
     print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}; {started:%Y-%m-%d %H:%M} UTC; load average {load0[0]:.2f} at the "
           f"start, {os.getloadavg()[0]:.2f} at the end; case {args.case}, {d:g} s simulated, {args.repeat} rounds")
+    if args.repeat > 0:
+        print_cpu_table(results, list(trees), d)
+    if args.real_time_duration > 0:
+        print_real_time(results, list(trees), args)
+    print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
+
+
+def print_cpu_table(results, cols, d):
     print("\nCPU per simulated second [CPU-s/s] (median of the rounds; every node's own exit line)")
-    cols = list(trees)
     header = f"{'':34s}" + "".join(f"{c:>12s}" for c in cols) + ("   this/baseline" if len(cols) == 2 else "")
     print(header)
-
-    def med(values):
-        values = [v for v in values if v is not None]
-        return statistics.median(values) if values else None
-
+    med = _median
     rows = []
     rows.append(("simulate (whole command)", {c: med([s["cpu_s"] for s in results[c]["simulate"]]) / d for c in cols}))
     rows.append(("run (whole command, all processes)", {c: med([s["cpu_s"] for s in results[c]["run"]]) / d for c in cols}))
@@ -246,25 +249,30 @@ def main():
         print(f"  rounds ({c}): run CPU " + ", ".join(f"{s['cpu_s'] / d:.3f}" for s in results[c]["run"])
               + "; wall " + ", ".join(f"{s['wall_s']:.2f}" for s in results[c]["run"]))
 
-    if args.real_time_duration > 0:
-        print(f"\n--real-time, {args.real_time_duration:g} s, with a foreign controller (reliable depth 10) on "
-              f"/crane/seat/imu and /crane/joint_states; busy core: `while True: pass`"
-              f"{' unpinned' if args.busy_unpinned else ' pinned to the last CPU'}")
-        print(f"{'':22s} {'p50 ms':>7s} {'p99 ms':>7s} {'max ms':>7s} {'>5ms':>5s} {'CPU-s/s':>8s}"
-              f" {'Imu worst/median s':>19s} {'joints worst/median':>20s}")
-        for label in results[cols[0]]["rt"]:
-            for c in cols:
-                r = results[c]["rt"][label]
-                lag = r["lag"]
-                print(f"{c + ', ' + label:22s} {lag['p50_ms']:7.3f} {lag['p99_ms']:7.3f} {lag['max_ms']:7.3f} "
-                      f"{lag['blocks_over_5ms']:5d} {r['cpu_s'] / args.real_time_duration:8.3f} "
-                      f"{fmt(r['imu'][0] and 100 * r['imu'][0], '.1f'):>9s}/{fmt(r['imu'][1] and 100 * r['imu'][1], '.1f'):<6s} % "
-                      f"{fmt(r['joint_states'][0] and 100 * r['joint_states'][0], '.1f'):>9s}/"
-                      f"{fmt(r['joint_states'][1] and 100 * r['joint_states'][1], '.1f'):<6s} %"
-                      + ("  (SCHED_FIFO refused)" if r["refused"] else ""))
-                print(f"{'':22s} received {r['received']} of published {r['published']}; nodes' CPU [s] "
-                      + ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["nodes"].items())))
-    print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
+
+def print_real_time(results, cols, args):
+    print(f"\n--real-time, {args.real_time_duration:g} s, with a foreign controller (reliable depth 10) on "
+          f"/crane/seat/imu and /crane/joint_states; busy core: `while True: pass`"
+          f"{' unpinned' if args.busy_unpinned else ' pinned to the last CPU'}")
+    print(f"{'':22s} {'p50 ms':>7s} {'p99 ms':>7s} {'max ms':>7s} {'>5ms':>5s} {'CPU-s/s':>8s}"
+          f" {'Imu worst/median s':>19s} {'joints worst/median':>20s}")
+    for label in results[cols[0]]["rt"]:
+        for c in cols:
+            r = results[c]["rt"][label]
+            lag = r["lag"]
+            print(f"{c + ', ' + label:22s} {lag['p50_ms']:7.3f} {lag['p99_ms']:7.3f} {lag['max_ms']:7.3f} "
+                  f"{lag['blocks_over_5ms']:5d} {r['cpu_s'] / args.real_time_duration:8.3f} "
+                  f"{fmt(r['imu'][0] and 100 * r['imu'][0], '.1f'):>9s}/{fmt(r['imu'][1] and 100 * r['imu'][1], '.1f'):<6s} % "
+                  f"{fmt(r['joint_states'][0] and 100 * r['joint_states'][0], '.1f'):>9s}/"
+                  f"{fmt(r['joint_states'][1] and 100 * r['joint_states'][1], '.1f'):<6s} %"
+                  + ("  (SCHED_FIFO refused)" if r["refused"] else ""))
+            print(f"{'':22s} received {r['received']} of published {r['published']}; nodes' CPU [s] "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["nodes"].items())))
+
+
+def _median(values):
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else None
 
 
 if __name__ == "__main__":
