@@ -269,7 +269,8 @@ class RecorderNode(Node):
         def write(taken):
             # All a pass took of this topic at once: one clock reading (the
             # messages were taken within microseconds of each other) and one
-            # bag call; per message that cost ~5 µs of the recorder's ~15.
+            # bag call, where per message rclpy's clock cost 3.3 µs and the
+            # bag's bookkeeping ~1 µs (write 5.5-7.2, write_many 4.8-6.3 µs).
             if topic not in self._seen:
                 self._add_channel(topic)
             if self._clock_ns is None:
