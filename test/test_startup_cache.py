@@ -29,7 +29,8 @@ def test_warm_cache_skips_scipy_changes_no_bit_and_survives_damage(tmp_path):
     cache = tmp_path / "cache"
     cold = _child(cache)  # computes as without a cache, and fills it
     entries = sorted(p.name.split("-")[0] for p in cache.iterdir())
-    assert entries == ["antialias", "antialias", "equilibrium"]  # the two decimators' designs, one equilibrium
+    # the three decimators' designs (acceleration, joints, loads), one equilibrium
+    assert entries == ["antialias", "antialias", "antialias", "equilibrium"]
     warm = _child(cache)
     assert cold["scipy_signal"] and not warm["scipy_signal"]
     assert cold["digest"] == warm["digest"]
@@ -43,7 +44,7 @@ def test_a_new_user_finds_the_filter_designs_beside_the_package(tmp_path):
     from crane_twin.model import diskcache
     from crane_twin.model.decimation import design_entries
 
-    assert diskcache.seed_package(design_entries()) == 4  # what the venv step does
+    assert diskcache.seed_package(design_entries()) == 5  # what the venv step does
     without = _child(tmp_path / "without")
     new_user = _child(tmp_path / "new-user", package_tier=True)
     assert without["scipy_signal"] and not new_user["scipy_signal"]

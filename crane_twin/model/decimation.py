@@ -51,9 +51,11 @@ def _design(factor: int):
     return sos, zi
 
 
-def design_entries(factors=(10, 100, 20, 200)) -> dict:
-    """``{cache key: entry}`` of the designs of ``factors`` (default: a run's two decimators, and
-    theirs at half the step, the convergence check's), for :func:`diskcache.seed_package`."""
+def design_entries(factors=(10, 100, 50, 20, 200)) -> dict:
+    """``{cache key: entry}`` of the designs of ``factors`` (default: a run's three decimators,
+    acceleration 10, joints 100 and loads 50 (:data:`crane_twin.model.loads.LOADS_DECIMATION`),
+    and theirs at half the step, the convergence check's: 20, 200 and 100), for
+    :func:`diskcache.seed_package`."""
     return {_design_key(f): np.concatenate(_design(f), axis=1) for f in factors}
 
 
