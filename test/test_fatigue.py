@@ -180,7 +180,8 @@ def test_picked_scalar_field_and_html_with_plots(foreign, tmp_path):
 
 
 def _refused(capsys, argv, out, needle):
-    code = cli_main(argv)
+    # --overwrite: the folder holds the user's keep.txt, which the bad input must leave alone
+    code = cli_main([*argv, "--overwrite"])
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert len(err.splitlines()) == 1 and needle in err, err

@@ -15,6 +15,7 @@ COMMANDS = {
     "simulate": ["simulate", CASE, "--duration", "1.2", "--quiet"],
     "run": ["run", "--case", CASE, "--duration", "1.5", "--quiet"],
     "analyze": ["analyze", "BAG"],
+    "fatigue": ["fatigue", "BAG"],
     "study": ["study", "--in-process", "--cases", CASE, "--duration", "1.5", "--jobs", "1", "--no-plots"],
     "sweep": ["sweep", "--vary", "case.friction=1,2", "--cases", CASE, "--duration", "2", "--jobs", "1",
               "--quiet", "--no-plots"],

@@ -13,7 +13,7 @@ problem (DIR then as it was).
 import sys
 from pathlib import Path
 
-from crane_twin.cli.options import number
+from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.fatigue.evaluate import check_slopes, parse_reference_ranges
 from crane_twin.fatigue.rainflow import N_REF, SLOPES
 from crane_twin.fatigue.sources import parse_pick
@@ -22,7 +22,7 @@ from crane_twin.outputs import check_inputs_outside, check_target, output_errors
 
 def add_arguments(parser):
     parser.add_argument("source", metavar="SOURCE", help="bare .mcap, rosbag2 folder, or crane-twin simulate --out folder")
-    parser.add_argument("--out", required=True, type=Path, help="output directory (created; replaced as a whole)")
+    add_out_arguments(parser, "output folder: fatigue.json, fatigue.md, fatigue.html, the plots")
     parser.add_argument("--topic", action="append", default=[], metavar="NAME=/TOPIC[:FIELD]",
                         help="a load topic (WrenchStamped, JointState effort, Float64-like scalar) and optionally "
                              "one field or group (wrench.force, wrench.torque.bending, effort.psi_c2, data); "
@@ -46,12 +46,12 @@ def run(args) -> int:
     slopes = check_slopes(args.slopes.split(","))  # option errors first: exit 2 before reading anything
     references = parse_reference_ranges(args.reference_range)
     picks = [parse_pick(text) for text in args.topic]
-    check_target(args.out)
+    check_target(args.out, "fatigue", args.overwrite)
     check_inputs_outside(args.out, [args.source], "source")
     signals, notes, kind = read_signals(args.source, picks)
     result = evaluate_signals(signals, slopes, args.n_ref, references,
                               source={"path": str(args.source), "kind": kind}, notes=notes)
-    with staged_directory(args.out) as stage, output_errors(args.out):
+    with staged_directory(args.out, "fatigue", args.overwrite) as stage, output_errors(args.out):
         write_fatigue(stage, result, signals, with_plots=not args.no_plots)
     for note in notes:
         print(f"crane-twin fatigue: note: {note}", file=sys.stderr)
