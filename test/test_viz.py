@@ -197,7 +197,7 @@ def test_seat_chain_equals_the_simulators_seat_pose(viewed_run, params):
     offset = np.asarray(params["points"]["seat"], float)
     worst = 0.0
     for t_ns, q in zip(reference.joint_time_ns.tolist(), reference.q):
-        K.frames(q, arrays.lengths, Rf, pf)  # the kernel's own kinematics: seat body = frame 8
+        K.frames(np.ascontiguousarray(q), arrays.lengths, Rf, pf)  # the core's own kinematics: seat body = frame 8
         R, p = tree.pose("crane/seat", t_ns)
         worst = max(worst, np.abs(p - (pf[8] + Rf[8] @ offset)).max(), np.abs(R - Rf[8]).max())
     assert worst < 1e-9, worst

@@ -289,7 +289,7 @@ class Simulator:
 
     def mass_matrix(self, q=None):
         """Mass matrix M(q) (19 x 19) [kg | kg·m | kg·m²]; default the current q."""
-        q = self.q if q is None else np.asarray(q, float)
+        q = self.q if q is None else np.ascontiguousarray(q, float)
         K.kinematics_and_bias(self._model, self._data, q, np.zeros(19))
         M = np.zeros((19, 19))
         M[:13, :13] = self._data.M_chain
@@ -299,8 +299,8 @@ class Simulator:
     def bias(self, q=None, qd=None, springs=True):
         """e(q, q̇) of the paper's M q̈ = e + s + d - f: minus the Coriolis, centrifugal and
         gravity terms [N | N·m]; with ``springs`` the support spring-damper forces s are included."""
-        q = self.q if q is None else np.asarray(q, float)
-        qd = self.qd if qd is None else np.asarray(qd, float)
+        q = self.q if q is None else np.ascontiguousarray(q, float)
+        qd = self.qd if qd is None else np.ascontiguousarray(qd, float)
         K.kinematics_and_bias(self._model if springs else self._model_without_supports, self._data, q, qd)
         return -self._data.bias
 
@@ -309,8 +309,8 @@ class Simulator:
 
         Drive springs are measured from ``drive_pos`` (default the hold positions).
         """
-        q = self.q if q is None else np.asarray(q, float)
-        qd = self.qd if qd is None else np.asarray(qd, float)
+        q = self.q if q is None else np.ascontiguousarray(q, float)
+        qd = self.qd if qd is None else np.ascontiguousarray(qd, float)
         drive_pos = self._hold if drive_pos is None else drive_pos
         return float(K.energy(self._model, self._data, q, qd, self._qdr7(drive_pos)))
 
@@ -325,8 +325,8 @@ class Simulator:
             Force of each seat support on the seat (Table 2 order); the column
             receives the opposite force at the same point.
         """
-        q = self.q if q is None else np.asarray(q, float)
-        qd = self.qd if qd is None else np.asarray(qd, float)
+        q = self.q if q is None else np.ascontiguousarray(q, float)
+        qd = self.qd if qd is None else np.ascontiguousarray(qd, float)
         a = self.arrays
         K.kinematics_and_bias(self._model_without_supports, self._data, q, qd)
         Rf, pf, Vc, Vs = self._data.R, self._data.p, self._data.Vc, self._data.Vs
@@ -346,8 +346,8 @@ class Simulator:
 
     def accelerations(self, drive_pos=None, drive_vel=None):
         """Generalised accelerations q̈ (19) at the current state and drive input."""
-        drive_pos = self._hold if drive_pos is None else np.asarray(drive_pos, float)
-        drive_vel = np.zeros(5) if drive_vel is None else np.asarray(drive_vel, float)
+        drive_pos = self._hold if drive_pos is None else np.ascontiguousarray(drive_pos, float)
+        drive_vel = np.zeros(5) if drive_vel is None else np.ascontiguousarray(drive_vel, float)
         self._ensure_cache(drive_pos, drive_vel)
         return self._state[45:64].copy()
 
