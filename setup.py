@@ -5,6 +5,7 @@ The model core (crane_twin/model/core/*.hpp, bound by pybind11) is compiled by s
 build it. Without a C++ compiler or pybind11 the build stops with one line naming what is missing.
 """
 import hashlib
+import os
 import re
 import shutil
 import sys
@@ -27,11 +28,17 @@ VERSION = re.search(r"<version>([^<]+)</version>", (HERE / "package.xml").read_t
 CORE = HERE / "crane_twin" / "model" / "core"
 CORE_SOURCES = sorted(CORE.glob("*.[ch]pp"))
 # No fused multiply-adds (the setpoints and the decimator's filter are bit for bit numpy's and scipy's
-# arithmetic; the dynamics keep the order of operations of crane_twin.model.reference's checks);
-# -fno-math-errno only lets sqrt be one instruction, it changes no value.
+# arithmetic, and the dynamics keep one order of operations whatever the instruction set);
+# -fno-math-errno only lets sqrt be one instruction, it changes no value. -march=native: the core is
+# built where it runs (pip install, colcon), for that CPU's instructions, as numba's JIT did;
+# CRANE_TWIN_PORTABLE=1 builds for any x86-64 / arm64 instead (a venv to be moved to another CPU).
 CORE_FLAGS = ["-O3", "-ffp-contract=off", "-fno-math-errno"]
-# What the compiled core is built from, for cache keys of its results (the static equilibrium).
-BUILD_ID = hashlib.sha256(b"\0".join([p.read_bytes() for p in CORE_SOURCES] + [" ".join(CORE_FLAGS).encode()]))
+if not os.environ.get("CRANE_TWIN_PORTABLE"):
+    CORE_FLAGS.append("-march=native")
+# What the compiled core is built from, for cache keys of its results (the static equilibrium):
+# the sources' hash, then the flags'.
+SOURCES_HASH = hashlib.sha256(b"\0".join(p.read_bytes() for p in CORE_SOURCES)).hexdigest()[:16]
+BUILD_ID = f"{SOURCES_HASH}-{hashlib.sha256(' '.join(CORE_FLAGS).encode()).hexdigest()[:8]}"
 CORE_EXTENSION = Pybind11Extension(
     "crane_twin.model._core",
     [str((CORE / "bindings.cpp").relative_to(HERE))],
@@ -39,7 +46,7 @@ CORE_EXTENSION = Pybind11Extension(
     depends=[str(p.relative_to(HERE)) for p in CORE_SOURCES],
     cxx_std=17,
     extra_compile_args=CORE_FLAGS,
-    define_macros=[("CRANE_CORE_BUILD_ID", f'"{BUILD_ID.hexdigest()[:16]}"')],
+    define_macros=[("CRANE_CORE_BUILD_ID", f'"{BUILD_ID}"')],
 )
 
 

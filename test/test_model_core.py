@@ -17,19 +17,12 @@ from crane_twin.model.arrays import build_arrays
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _setup_constant(name):
-    """A top-level constant of setup.py, evaluated without running setup()."""
-    text = (ROOT / "setup.py").read_text()
-    start = text.index(f"{name} = ")
-    return eval(text[start + len(name) + 3:text.index("\n", start)])  # a literal list
-
-
 def test_the_loaded_core_is_built_from_these_sources():
-    """An edited header without a rebuild would run stale code: BUILD_ID is setup.py's hash of the sources."""
+    """An edited header without a rebuild would run stale code: BUILD_ID starts with setup.py's hash of the sources."""
     sources = sorted((ROOT / "crane_twin" / "model" / "core").glob("*.[ch]pp"))
-    flags = " ".join(_setup_constant("CORE_FLAGS")).encode()
-    expected = hashlib.sha256(b"\0".join([p.read_bytes() for p in sources] + [flags])).hexdigest()[:16]
-    assert K.BUILD_ID == expected, "the compiled core is stale: rebuild it (pip install -e . or setup.py build_ext -i)"
+    expected = hashlib.sha256(b"\0".join(p.read_bytes() for p in sources)).hexdigest()[:16]
+    assert K.BUILD_ID.split("-")[0] == expected, \
+        "the compiled core is stale: rebuild it (pip install -e . or python setup.py build_ext --inplace)"
 
 
 @pytest.fixture(scope="module")
