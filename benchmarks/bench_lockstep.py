@@ -13,10 +13,12 @@ Figures per run:
 - lock-step only: the wait for an answer per tick (from the tick's
   publication to the answer applied) p50 / p99 / max and in all, and the
   example controller's CPU time;
-- lock-step with Fast DDS's publication mode as ``crane-twin run`` chooses it
-  for the nodes (synchronous) and the controller's left to rmw_fastrtps, then
-  both asynchronous (``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS`` for the
-  run and the controller), then both synchronous.
+- lock-step with Fast DDS's publication modes as ``crane-twin run`` chooses
+  them for the nodes (``/clock`` and the joint states synchronous, the rest
+  asynchronous: ``crane_twin.cli.run.LOCKSTEP_WRITERS``) and the controller's
+  left to rmw_fastrtps, then all asynchronous
+  (``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS`` for the run and the
+  controller), then all synchronous.
 """
 import argparse
 import contextlib
@@ -68,8 +70,8 @@ def main():
     args = parser.parse_args()
     configs = [("without lock-step, no controller", False, None),
                ("lock-step, example controller", True, None),
-               ("lock-step, both asynchronous", True, "ASYNCHRONOUS"),
-               ("lock-step, both synchronous", True, "SYNCHRONOUS")]
+               ("lock-step, all asynchronous", True, "ASYNCHRONOUS"),
+               ("lock-step, all synchronous", True, "SYNCHRONOUS")]
     rows = []
     # The controller must be on the run's domain: ROS_DOMAIN_ID if set, else one leased (as crane-twin run would).
     with contextlib.ExitStack() as stack, tempfile.TemporaryDirectory() as tmp:
