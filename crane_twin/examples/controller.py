@@ -73,7 +73,7 @@ class ExampleController(Node):
             # 0.05: the drives' static deflection under the crane's weight is ~0.01 rad.
             if abs(measured[name] - hold) > 0.05:
                 raise ValueError(f"drive {name} is at {measured[name]:.3f}, not near {hold:.3f}: "
-                                   "set start_positions to the twin's start (see F_CASE_START)")
+                                 "set start_positions to the twin's start (see F_CASE_START)")
         self.checked = True
         self.get_logger().info(f"twin found at its start; moving {self.joint} by {self.distance} "
                                f"from t = {self.start_s} s in {self.move_s} s")
