@@ -58,6 +58,8 @@ ANSWER_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=
                         durability=DurabilityPolicy.VOLATILE)
 #: How often a wait looks at the stop event [s of wall time].
 WAIT_SLICE_S = 0.05
+#: How long a second publisher may stay unnamed by discovery before it is reported anyway [s of wall time].
+NAMES_S = 1.0
 _RAISE = "to wait longer: crane-twin run --lockstep-timeout S (the simulator's parameter lockstep_timeout_s)"
 
 
@@ -99,9 +101,18 @@ def lockstep_block_steps(block_steps: int, joint_rate_hz: int, clock_rate_hz: in
     return block_steps
 
 
+#: rmw's node name of an endpoint whose node's discovery information has not arrived yet.
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+
+
 def _publisher_names(node, topic) -> str:
     infos = node.get_publishers_info_by_topic(topic)
     return ", ".join(sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)) or "no node"
+
+
+def _names_known(node, topic) -> bool:
+    """Has discovery named the node of every publisher on ``topic`` (endpoints come before node names)?"""
+    return all(i.node_name != UNKNOWN_NODE for i in node.get_publishers_info_by_topic(topic))
 
 
 class LockStep:
@@ -144,6 +155,7 @@ class LockStep:
         self._stale = 0            # answers stamped before their tick, in all
         self._stale_tick = 0       # ... while waiting for the current tick
         self._last_stale_ns = None
+        self._crowded_since = None  # since when the answers' topic has had two publishers [monotonic s]
         self.waits_s = []  # per tick: wall time from the start of its wait to its answer [s]
 
     def _on_answer(self, msg):
@@ -164,6 +176,8 @@ class LockStep:
         if not infos:
             return (f"a controller publishing trajectory_msgs/JointTrajectory on {ANSWER_TOPIC} (lockstep: "
                     f"true; e.g. `crane-twin-example-controller`)")
+        if any(i.node_name == UNKNOWN_NODE for i in infos):
+            return f"discovery of the node publishing {ANSWER_TOPIC}"
         self._check_publishers(None, len(infos))
         names = {i.node_name for i in infos}
         who = _publisher_names(self.node, ANSWER_TOPIC)
@@ -240,7 +254,13 @@ class LockStep:
     def _check_publishers(self, t_ns, count=None):
         """LockstepError if the answers' topic has more than one publisher (``count``: the graph's, at start)."""
         n = self.sub.get_publisher_count() if count is None else count
-        if n > 1:
+        if n <= 1:
+            self._crowded_since = None
+            return
+        now = time.monotonic()
+        self._crowded_since = self._crowded_since or now
+        # Named once discovery has named the nodes (a slice later, usually), unnamed after NAMES_S.
+        if _names_known(self.node, ANSWER_TOPIC) or now - self._crowded_since > NAMES_S:
             when = "before the first tick" if t_ns is None else f"at the tick at t = {t_ns / NS:.3f} s"
             raise LockstepError(f"{ANSWER_TOPIC} has {n} publishers {when} (nodes "
                                 f"{_publisher_names(self.node, ANSWER_TOPIC)}); lock-step takes each tick's answer "
