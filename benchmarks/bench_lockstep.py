@@ -13,12 +13,10 @@ Figures per run:
 - lock-step only: the wait for an answer per tick (from the tick's
   publication to the answer applied) p50 / p99 / max and in all, and the
   example controller's CPU time;
-- lock-step with Fast DDS's publication modes as ``crane-twin run`` chooses
-  them for the nodes (``/clock`` and the joint states synchronous, the rest
-  asynchronous: ``crane_twin.cli.run.LOCKSTEP_WRITERS``) and the controller's
-  left to rmw_fastrtps, then all asynchronous
-  (``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS`` for the run and the
-  controller), then all synchronous.
+- lock-step with Fast DDS's publication mode as ``crane-twin run`` chooses
+  it for the nodes (asynchronous) and the controller's left to rmw_fastrtps,
+  then all synchronous (``RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS`` for the
+  run and the controller).
 """
 import argparse
 import contextlib
@@ -66,11 +64,10 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", default="D1-F2-d20-F")
     parser.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
-    parser.add_argument("--repeat", type=int, default=1, help="rounds of the four runs")
+    parser.add_argument("--repeat", type=int, default=1, help="rounds of the three runs")
     args = parser.parse_args()
     configs = [("without lock-step, no controller", False, None),
                ("lock-step, example controller", True, None),
-               ("lock-step, all asynchronous", True, "ASYNCHRONOUS"),
                ("lock-step, all synchronous", True, "SYNCHRONOUS")]
     rows = []
     # The controller must be on the run's domain: ROS_DOMAIN_ID if set, else one leased (as crane-twin run would).

@@ -148,23 +148,9 @@ FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
   </participant>
 </profiles>
 """
-#: Added to that profile in lock-step, with ``RMW_FASTRTPS_PUBLICATION_MODE=AUTO`` (which takes
-#: each writer's mode from it): the tick's two topics are sent synchronously, so the joint
-#: state reaches the controller without queueing behind the block's Imu messages on the
-#: sending thread, and everything else asynchronously, as in any run that is not real time.
-LOCKSTEP_WRITERS = """  <data_writer profile_name="crane_twin_writer" is_default_profile="true">
-    <qos><publishMode><kind>ASYNCHRONOUS</kind></publishMode></qos>
-  </data_writer>
-  <data_writer profile_name="/crane/joint_states">
-    <qos><publishMode><kind>SYNCHRONOUS</kind></publishMode></qos>
-  </data_writer>
-  <data_writer profile_name="/clock">
-    <qos><publishMode><kind>SYNCHRONOUS</kind></publishMode></qos>
-  </data_writer>
-"""
 
 
-def child_env(logs: Path, real_time: bool = False, lockstep: bool = False) -> dict:
+def child_env(logs: Path, real_time: bool = False) -> dict:
     """Environment of the nodes: localhost discovery, fast discovery and the
     Fast DDS publication mode (each unless the user set it).
 
@@ -173,18 +159,14 @@ def child_env(logs: Path, real_time: bool = False, lockstep: bool = False) -> di
     real time, where messages come a few at a time every few milliseconds and
     handing each burst to the sending thread costs 3x the CPU of sending it
     in place (measured: ~120 against ~40 µs per Imu message, docs/ros.md).
-    In lock-step (our profile only): :data:`LOCKSTEP_WRITERS`; all
-    synchronous halved the wait for each answer but made the simulator's
-    thread send everything, and the runs took longer (benchmarks/bench_lockstep.py)."""
+    Lock-step stays asynchronous: synchronous shortened the wait for each
+    answer but not the runs (benchmarks/bench_lockstep.py)."""
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if not (env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or env.get("FASTDDS_DEFAULT_PROFILES_FILE")):
         profile = logs / "fastdds_profile.xml"
-        profile.write_text(FASTDDS_PROFILE.replace("</profiles>", LOCKSTEP_WRITERS + "</profiles>")
-                           if lockstep else FASTDDS_PROFILE)
+        profile.write_text(FASTDDS_PROFILE)
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
-        if lockstep:
-            env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "AUTO")
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS" if real_time else "ASYNCHRONOUS")
     env["PYTHONUNBUFFERED"] = "1"
@@ -402,7 +384,7 @@ def _run_nodes(args, staging, target, keep, domain, how, signals):
     overrides["recorder"]["parameter_files"] = [str(base)] + [str(p.resolve()) for p in args.params]
     from crane_twin.nodes.guard import new_run_id
     run_id = new_run_id()
-    env = child_env(staging / "logs", args.real_time, args.lockstep)
+    env = child_env(staging / "logs", args.real_time)
     env["ROS_DOMAIN_ID"] = str(domain)
     timeout = args.timeout if args.timeout is not None else 120.0 + 10.0 * args.duration
     names = [n for n in NODES if n not in set(args.without)]
