@@ -37,6 +37,7 @@ def write_bag(path, duration_s):
     serialized by rclpy), stamped as it stamps them (first sample at one period).
     """
     from rclpy.serialization import serialize_message
+
     from crane_twin.nodes.convert import ImuFiller
 
     n = int(RATE_HZ * duration_s)

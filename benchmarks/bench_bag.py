@@ -20,7 +20,8 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys import Stores, get_typestore
 
@@ -101,13 +102,13 @@ def main():
     def read_rosbags():
         with AnyReader([ours.parent]) as reader:
             for connection, _t, raw in reader.messages():
-                reader.deserialize(raw, connection.msgtype).linear_acceleration
+                _ = reader.deserialize(raw, connection.msgtype).linear_acceleration
 
     def read_mcap_ros2():
         with open(ours, "rb") as f:
             for *_rest, msg in make_reader(
                     f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-                msg.linear_acceleration
+                _ = msg.linear_acceleration
 
     t_write = best(write_ours)
     t_write_ref = best(write_rosbags, repeats=1)

@@ -37,7 +37,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
@@ -197,7 +197,7 @@ def main():
     if args.baseline:
         trees["baseline"] = args.baseline.resolve()
     domain = args.domain_id if args.domain_id is not None else 20 + os.getpid() % 80
-    started = datetime.now(timezone.utc)
+    started = datetime.now(UTC)
     load0 = os.getloadavg()
 
     results = {name: {"simulate": [], "run": [], "rt": {}} for name in trees}

@@ -19,8 +19,8 @@ from std_msgs.msg import String  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from crane_twin.model.parameters import load_parameters  # noqa: E402
-from crane_twin.runtime.pipeline import TwinStream  # noqa: E402
 from crane_twin.nodes.visuals import TwinVisuals, marker_array  # noqa: E402
+from crane_twin.runtime.pipeline import TwinStream  # noqa: E402
 from crane_twin.view.tf import TfSource  # noqa: E402
 
 SECONDS = 2.0

@@ -31,7 +31,7 @@ def main(argv):
         rep = evaluate({loc: np.asarray(r.acceleration[loc])[:n] for loc in LOCATIONS}, 1000.0)
         L = rep["locations"]
 
-        def row(loc, key):
+        def row(loc, key, L=L):
             return " ".join(f"{L[loc][a][key]:5.1f}" for a in "xyz")
 
         print(f"{case:13s} " + " ".join(f"{L[loc]['pv_rms']:6.3f}" for loc in LOCATIONS)

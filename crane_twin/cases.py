@@ -55,7 +55,8 @@ CASE_NAMES = tuple(
 DEFAULT_CASE = "D1-F2-d20-F"
 
 _CASES = {
-    _name(damping, friction, offset, loaded): LoadCase(_name(damping, friction, offset, loaded), damping, friction, offset, loaded)
+    _name(damping, friction, offset, loaded):
+        LoadCase(_name(damping, friction, offset, loaded), damping, friction, offset, loaded)
     for damping, friction, offset, loaded in product((False, True), (1, 2), (0, 10, 20), (True, False))
 }
 

@@ -28,10 +28,25 @@ was never built fails here with one line saying how to build it.
 the sources and compiler flags), for cache keys of results computed by it.
 """
 try:
-    from crane_twin._core import (BUILD_ID, STATE_SIZE, Data, Model, advance_block, dynamics, energy,
-                                        evaluate_knots, evaluate_state, frames, kinematics_and_bias,
-                                        lugre_advance, lugre_stage, prescribed_motion, quaternion, sos_decimate,
-                                        spring_pulled_mass)
+    from crane_twin._core import (
+        BUILD_ID,
+        STATE_SIZE,
+        Data,
+        Model,
+        advance_block,
+        dynamics,
+        energy,
+        evaluate_knots,
+        evaluate_state,
+        frames,
+        kinematics_and_bias,
+        lugre_advance,
+        lugre_stage,
+        prescribed_motion,
+        quaternion,
+        sos_decimate,
+        spring_pulled_mass,
+    )
 except ImportError as exc:  # the extension is not built (a fresh checkout on PYTHONPATH) or not for this Python
     raise ImportError(f"crane_twin's compiled model core is not built ({exc}); build it with "
                       "`pip install -e .` or `python setup.py build_ext --inplace`") from None

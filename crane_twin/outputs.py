@@ -34,7 +34,8 @@ from pathlib import Path
 from crane_twin.errors import CraneTwinError
 
 __all__ = ["OutputError", "MANIFEST", "OWN_NAMES", "check_inputs_outside", "check_target", "commit_directory",
-           "foreign_files", "manifest_name", "own_files", "output_errors", "partial_folder", "staged_directory", "new_staging", "replace_directory"]
+           "foreign_files", "manifest_name", "own_files", "output_errors", "partial_folder", "staged_directory",
+           "new_staging", "replace_directory"]
 
 STAGING_PREFIX = ".staging-"
 #: The manifest a staged output carries (``{command}`` its command): ``{"command": ..., "files":

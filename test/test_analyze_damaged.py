@@ -11,13 +11,12 @@ import struct
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from test_fuzz_bags import IMU, LOCATIONS, imu_cdr, make_recording
 
 from crane_twin.bag import BagWriter
 from crane_twin.cli import main as cli_main
 from crane_twin.comfort.evaluator import evaluate
 from crane_twin.report.analysis import analyze_bag
-
-from test_fuzz_bags import IMU, LOCATIONS, imu_cdr, make_recording
 
 FS = 1000.0
 

@@ -11,7 +11,8 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
 
@@ -262,7 +263,7 @@ def test_rosbags_reads_our_bag_and_decodes_every_message(tmp_path):
         for connection in reader.connections:
             assert connection.ext.offered_qos_profiles[0].depth == 10
         index = {t: 0 for t in TOPICS}
-        for connection, timestamp, raw in reader.messages():
+        for connection, _timestamp, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
             t, acc = expected[connection.topic]
             k = index[connection.topic]

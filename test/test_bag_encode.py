@@ -19,10 +19,8 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 
 from crane_twin.bag import BagWriter, open_bag  # noqa: E402
-from crane_twin.bag.encode import (clock_template, joint_state_template,  # noqa: E402
-                                   stamped_float64_template)
-from crane_twin.nodes.convert import (ImuFiller, imu_template, joint_state_msg, time_msg,  # noqa: E402
-                                     wrench_template)
+from crane_twin.bag.encode import clock_template, joint_state_template, stamped_float64_template  # noqa: E402
+from crane_twin.nodes.convert import ImuFiller, imu_template, joint_state_msg, time_msg, wrench_template  # noqa: E402
 
 FRAMES = ["", "a", "ab", "crane/seat", "crane/seat_mount", "fü", "ünïcødé/€/木", "x" * 7, "y" * 8, "z" * 9]
 NS = 1_000_000_000

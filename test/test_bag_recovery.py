@@ -77,7 +77,7 @@ def test_truncated_at_seeded_offsets_recovers_every_whole_chunk(sound_bag, tmp_p
         got = read_all(reader)
         assert got == expected_after_cut(chunks, cut), cut
         assert reader.warnings and str(cut_path) in reader.warnings[0]
-        assert f"truncated at byte" in reader.warnings[0]
+        assert "truncated at byte" in reader.warnings[0]
         if got:  # our record is written before the first chunk, so it survives
             assert reader.crane_twin["case"] == "D1-F2-d20-F"
         reader.close()

@@ -4,8 +4,15 @@ import json
 import numpy as np
 import pytest
 
-from crane_twin.comfort import (LOCATIONS, ComfortEvaluator, comfort_scale, evaluate,
-                                health_guidance, regularize, resolve_presets)
+from crane_twin.comfort import (
+    LOCATIONS,
+    ComfortEvaluator,
+    comfort_scale,
+    evaluate,
+    health_guidance,
+    regularize,
+    resolve_presets,
+)
 from crane_twin.errors import CraneTwinError, SignalError
 
 FS = 1000.0

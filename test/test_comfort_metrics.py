@@ -164,7 +164,7 @@ def test_streaming_equals_batch_for_random_blocks(seed):
             assert_reports_equal(batch, ev.report())
             run = ev.running()
             for loc in LOCATIONS:
-                for k, ax in enumerate("xyz"):
+                for ax in "xyz":
                     b = batch["locations"][loc][ax]
                     assert run[loc][ax]["vdv"] == pytest.approx(b["vdv"], rel=1e-9)
                     assert run[loc][ax]["mtvv"] == pytest.approx(b["mtvv"], rel=1e-9)

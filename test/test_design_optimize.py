@@ -85,7 +85,7 @@ def test_history_plot_and_report(optimized):
     assert running == sorted(running, reverse=True)  # best-so-far never gets worse
     assert (optimized / "convergence.png").stat().st_size > 1000
     md = (optimized / "optimize.md").read_text()
-    assert f"| sv_rms |" in md and "half the RK4 step" in md
+    assert "| sv_rms |" in md and "half the RK4 step" in md
     best = _summary(optimized)["best"]
     assert best["converged"] in (True, False)  # always checked
     assert all(row["converged"] is not None for row in best["rows"])

@@ -190,7 +190,7 @@ def truncate_and_flip_length(data, chunks, rng):
     return flip_length(cut, chunks, rng)[0], "truncated, length flipped"
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _zeros_frame(megabytes):
     """A zstd frame of ``megabytes`` MiB of zeros (made in pieces) and its CRC."""
     compressor = zstandard.ZstdCompressor(level=1).compressobj()
@@ -381,7 +381,7 @@ CHILD = textwrap.dedent("""
         results.append({"code": code, "stderr": err.getvalue(), "seconds": time.monotonic() - start,
                         "maxrss_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss})
     print(json.dumps(results))
-""" % CASE_TIMEOUT_S)
+""" % CASE_TIMEOUT_S)  # noqa: UP031  (a child script: %d keeps its braces literal)
 
 
 def _limit_memory():
@@ -397,7 +397,7 @@ def run_child(argv_list, timeout_s):
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.communicate()
-        raise AssertionError(f"the fuzz child hung past {timeout_s} s")
+        raise AssertionError(f"the fuzz child hung past {timeout_s} s") from None
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     assert proc.returncode == 0, err[-3000:]
     return json.loads(out), usage.ru_maxrss * 1024

@@ -46,6 +46,7 @@ def trajectory(stamp_ns, positions=F_CASE_START, names=DRIVE_NAMES):
 @pytest.fixture
 def sim(context):
     from rclpy.parameter import Parameter
+
     from crane_twin.nodes.simulator import SimulatorNode
     node = SimulatorNode(context=context, parameter_overrides=[
         Parameter("lockstep", value=True), Parameter("lockstep_timeout_s", value=0.2),
@@ -162,6 +163,7 @@ def test_the_example_controller_drives_the_twin_at_its_ticks(runs):
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu, JointState
     from trajectory_msgs.msg import JointTrajectory
+
     from crane_twin.model.parameters import load_parameters
     from crane_twin.nodes.convert import time_ns, trajectory_knots
     from crane_twin.runtime.pipeline import TwinStream

@@ -4,7 +4,11 @@ import pytest
 
 from crane_twin.kernels import lugre_advance, lugre_stage
 from crane_twin.model.lugre import (
-    CANUDAS_1995, friction_row, prescribed_motion_force, spring_pulled_mass, steady_state_force,
+    CANUDAS_1995,
+    friction_row,
+    prescribed_motion_force,
+    spring_pulled_mass,
+    steady_state_force,
 )
 
 C = CANUDAS_1995

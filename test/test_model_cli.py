@@ -3,8 +3,8 @@ import json
 
 import numpy as np
 
-from crane_twin.cli import main
 from crane_twin.cases import CASE_NAMES
+from crane_twin.cli import main
 
 
 def test_cases_lists_all(capsys):

@@ -7,7 +7,6 @@ import pytest
 from crane_twin import kernels as K
 from crane_twin.model import Simulator, load_parameters
 
-
 #: per reading: the largest change ratio between passes, and the accepted
 #: friction's distance from the fixed point, relative (measured 2e-3 and 2e-11
 #: in the force reading; 0.13 and 6e-8 in the coefficient reading, where

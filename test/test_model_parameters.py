@@ -105,7 +105,8 @@ def test_default_config_found_in_installed_share_dir(tmp_path, monkeypatch):
     share = tmp_path / "share" / "crane_twin" / "config"
     share.mkdir(parents=True)
     (share / "crane.yaml").write_text(default_config_path().read_text())
-    monkeypatch.setattr(parameters, "__file__", str(tmp_path / "lib" / "site-packages" / "crane_twin" / "model" / "parameters.py"))
+    installed = tmp_path / "lib" / "site-packages" / "crane_twin" / "model" / "parameters.py"
+    monkeypatch.setattr(parameters, "__file__", str(installed))
     monkeypatch.setattr(sys, "prefix", str(tmp_path))
     assert default_config_path() == share / "crane.yaml"
     assert load_parameters()["seat"]["mass"] == 105.0

@@ -53,9 +53,10 @@ def test_allowed_rates_divide_the_step_rate():
 
 
 def test_trajectory_message_round_trip_is_exact(params):
-    from crane_twin.nodes.convert import trajectory_knots, trajectory_msg
     from rclpy.serialization import deserialize_message, serialize_message
     from trajectory_msgs.msg import JointTrajectory
+
+    from crane_twin.nodes.convert import trajectory_knots, trajectory_msg
     cyc = operating_cycle(CASE, params)
     msg = trajectory_msg(cyc.joint_names, cyc.times_ns, cyc.positions, cyc.velocities, cyc.accelerations)
     msg = deserialize_message(serialize_message(msg), JointTrajectory)
@@ -81,6 +82,7 @@ def test_cdr_stamp_matches_deserialisation():
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
+
     from crane_twin.nodes.convert import ImuFiller, time_msg
     from crane_twin.nodes.flow import cdr_stamp_ns
     rng = np.random.default_rng(1)
@@ -103,6 +105,7 @@ def test_imu_covariance_follows_rep145():
 
 def test_comfort_level_from_the_comfort_scale():
     from diagnostic_msgs.msg import DiagnosticStatus
+
     from crane_twin.comfort import comfort_scale
     from crane_twin.nodes.convert import comfort_level
     assert comfort_level(comfort_scale(0.1)["classes"]) == DiagnosticStatus.OK
@@ -115,6 +118,7 @@ def nodes(tmp_path_factory):
     """All four nodes in one process (no spinning), parameters from their defaults."""
     import rclpy
     from rclpy.parameter import Parameter
+
     from crane_twin.nodes.comfort import ComfortNode
     from crane_twin.nodes.recorder import RecorderNode
     from crane_twin.nodes.simulator import SimulatorNode
@@ -150,7 +154,7 @@ def test_parameter_file_equals_the_built_in_defaults(nodes):
 
 def test_every_parameter_has_a_description(nodes):
     for name, node in nodes.items():
-        for pname, param in node._parameters.items():
+        for pname in node._parameters:
             if pname in ("use_sim_time", "start_type_description_service") or pname.startswith("qos_overrides."):
                 continue
             descriptor = node.describe_parameter(pname)
@@ -220,6 +224,7 @@ def test_simulator_takes_trajectories_with_ros2_control_semantics(nodes, params)
 def test_cdr_vector_decode_matches_deserialisation():
     from geometry_msgs.msg import AccelStamped, Vector3Stamped
     from rclpy.serialization import serialize_message
+
     from crane_twin.nodes.convert import VECTOR_OFFSET, ImuFiller, cdr_stamped_vector
     rng = np.random.default_rng(7)
     for frame in ("", "a", "crane/seat", "crane/seat_mount", "x" * 13):

@@ -44,6 +44,7 @@ def test_comfort_node_leaves_out_a_refused_block_and_says_so(context):
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.serialization import serialize_message
+
     from crane_twin.nodes.comfort import ComfortNode
     from crane_twin.nodes.convert import ImuFiller
     from crane_twin.nodes.qos import STREAM_QOS
@@ -95,6 +96,7 @@ def test_comfort_node_leaves_out_a_refused_block_and_says_so(context):
 def test_comfort_node_publishes_the_evaluators_pv(context):
     """The diagnostics carry running()'s PV, not a recomputation of their own."""
     from rclpy.parameter import Parameter
+
     from crane_twin.nodes.comfort import ComfortNode
     node = ComfortNode(context=context, parameter_overrides=[Parameter("publish_weighted", value=False),
                                                             Parameter("consumers", value=[""])])
@@ -114,6 +116,7 @@ def test_comfort_node_publishes_the_evaluators_pv(context):
 def test_recorder_stores_no_invented_qos_when_no_publisher_is_known(context, tmp_path):
     """rosbag2 stores offered_qos_profiles '[]' for a topic whose publishers it could not see."""
     from rclpy.parameter import Parameter
+
     from crane_twin.bag import open_bag
     from crane_twin.nodes.recorder import RecorderNode
     out = tmp_path / "q.mcap"

@@ -12,13 +12,13 @@ Run with ``-s`` to see the figures.
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_model_reference import random_states, rel  # the kernel-vs-paper test's states
 
-from crane_twin.model import Simulator
 from crane_twin import kernels as K
+from crane_twin.model import Simulator
 from crane_twin.model.arrays import DRIVEN_JOINTS
 from crane_twin.robot import frames as F
 from crane_twin.robot.urdf import urdf_xml
-from test_model_reference import random_states, rel  # the kernel-vs-paper test's states
 
 CASES = ("D1-F2-d20-F", "D0-F1-d0-E")
 N_STATES = 20

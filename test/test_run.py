@@ -7,12 +7,11 @@ leaves a valid bag; a failing node fails the run with its message.
 """
 import json
 import os
-import signal
 import shutil
+import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,7 +82,7 @@ def test_loads_topics_equal_simulates_loads(runs, reference):
     """/crane/loads/<joint> carries simulate's reaction force and moment, link frame, stamps and all."""
     reader = open_bag(runs[0] / "run.mcap")
     assert reference.loads_time_ns.size == int(DURATION_S * 200)
-    for j, (topic, frame) in enumerate(LOAD_TOPICS.items()):
+    for j, topic in enumerate(LOAD_TOPICS):
         for field, expected in (("wrench.force", reference.reaction_force), ("wrench.torque", reference.reaction_moment)):
             stamps, _, values = read_vectors(reader, topic, field)
             np.testing.assert_array_equal(stamps, reference.loads_time_ns)
@@ -261,6 +260,7 @@ def test_recorder_discovers_foreign_topics_with_their_qos(tmp_path):
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
+
     from crane_twin.bag.rosbag2_meta import parse_qos_yaml
     bag = tmp_path / "foreign.mcap"
     rec = subprocess.Popen([sys.executable, "-m", "crane_twin.nodes.recorder", "--ros-args", "-p", f"output:={bag}",

@@ -53,7 +53,8 @@ def test_replace_starts_from_current_setpoint():
 
 def test_acceleration_continuous_across_knots():
     interp = SetpointInterpolator(["a"], [0.0])
-    interp.replace(0, np.array([0, NS, 2 * NS], dtype=np.int64), [[0.0], [1.0], [0.0]], [[0.0], [0.3], [0.0]], [[0.0], [-2.0], [0.0]])
+    interp.replace(0, np.array([0, NS, 2 * NS], dtype=np.int64), [[0.0], [1.0], [0.0]], [[0.0], [0.3], [0.0]],
+                   [[0.0], [-2.0], [0.0]])
     eps = 1000  # 1 µs
     a = interp.sample_acceleration(np.array([NS - eps, NS + eps], dtype=np.int64))
     assert abs(a[0, 0] - a[1, 0]) < 1e-3

@@ -7,8 +7,8 @@ import sys
 import pytest
 
 from crane_twin.errors import ConfigError
-from crane_twin.study.domains import lease_domain
 from crane_twin.runtime.executor import DaskExecutor, LocalExecutor
+from crane_twin.study.domains import lease_domain
 from crane_twin.study.progress import Progress, format_seconds
 
 

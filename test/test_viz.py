@@ -22,10 +22,10 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from crane_twin import kernels as K
 from crane_twin.bag import open_bag
 from crane_twin.bag.decode import decode_string, decode_tf_message
 from crane_twin.bag.transforms import read_transforms
-from crane_twin import kernels as K
 from crane_twin.model.arrays import build_arrays
 from crane_twin.model.simulator import simulate
 from crane_twin.view.server import SUBPROTOCOL
@@ -68,7 +68,7 @@ async def _watch(url, topics, deadline_s, enough):
         while time.monotonic() < end:
             try:
                 frame = await asyncio.wait_for(ws.recv(), max(0.05, end - time.monotonic()))
-            except (asyncio.TimeoutError, websockets.ConnectionClosed):
+            except (TimeoutError, websockets.ConnectionClosed):
                 break
             if isinstance(frame, str):
                 op = json.loads(frame)

@@ -141,7 +141,7 @@ class TemplateBuilder(CdrBuilder):
             self.values(count_or_fixed)
         return at
 
-    def template(self) -> "MessageTemplate":
+    def template(self) -> MessageTemplate:
         return MessageTemplate(self.bytes(), self.stamp_at, self.runs, self.padding)
 
 

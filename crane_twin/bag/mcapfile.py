@@ -101,7 +101,7 @@ class MessageIndexArrays:
 class Unit:
     """A chunk record (or top-level messages) of a file, not yet decompressed."""
 
-    file: "McapFile"
+    file: McapFile
     offset: int  # of the record's opcode byte in the file
     start_time: int
     end_time: int
@@ -275,7 +275,7 @@ class McapFile:
         while True:
             after = pos  # where the next record starts
             try:
-                for pos, opcode, body, end in self._records(pos, size):
+                for pos, opcode, body, end in self._records(pos, size):  # noqa: B020  (pos: the record read last)
                     k = bisect.bisect_right(offsets, pos)
                     if k < len(offsets) and offsets[k] < end:
                         # With an intact summary no record spans a chunk's

@@ -86,7 +86,7 @@ def _find_file(package: str, namespace: str, name: str, suffix: str) -> Path | N
     return None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _msg_text(package: str, namespace: str, name: str) -> str:
     path = _find_file(package, namespace, name, ".msg")
     if path is None and (package, namespace, name) in BUILTIN_DEFINITIONS:
@@ -114,7 +114,7 @@ def _dependencies(text: str, package: str) -> list[str]:
     return sorted(deps)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def message_definition(type_name: str) -> str:
     """Full ``ros2msg`` text of a type with all nested definitions, as rosbag2 writes it.
 
@@ -146,7 +146,7 @@ def message_definition(type_name: str) -> str:
     return append(root, 50)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def type_hash(type_name: str) -> str:
     """The type's ``RIHS01_…`` hash from its generated ``.json`` description, or ``""``.
 

@@ -11,8 +11,9 @@ from __future__ import annotations
 import heapq
 import os
 import stat
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -392,7 +393,7 @@ class BagReader:
         for mf in self._mcaps:
             mf.close()
 
-    def __enter__(self) -> "BagReader":
+    def __enter__(self) -> BagReader:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -14,8 +14,9 @@ rosbag2 Jazzy (metadata version 9) writes
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import yaml
 

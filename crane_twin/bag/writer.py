@@ -22,9 +22,10 @@ import math
 import os
 import threading
 import time
+from collections.abc import Mapping
 from numbers import Integral, Real
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from mcap.writer import CompressionType, IndexType, Writer
 
@@ -445,7 +446,7 @@ class BagWriter:
         if self._sink.closed:
             raise BagError(f"bag {self.path} is closed")
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:

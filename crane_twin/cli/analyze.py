@@ -17,10 +17,10 @@ fatigue.json, fatigue.md, fatigue.html beside them.
 import sys
 from pathlib import Path
 
+from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.errors import CraneTwinError
 from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
 from crane_twin.report.exitcodes import PARTIAL, SUCCESS
-from crane_twin.cli.options import add_out_arguments, number
 
 
 def add_arguments(parser):
@@ -133,7 +133,8 @@ def _write_summary(out, results, failures):
              "|---|---|---|---|---|---|"]
     for bag, directory, analysis in results:
         r = analysis.report
-        lines.append(f"| {bag} | {format_number(r.get('sv_rms'))} | {format_number(r.get('sv_vdv'))} | {format_number(r.get('t15'))} "
+        lines.append(f"| {bag} | {format_number(r.get('sv_rms'))} | {format_number(r.get('sv_vdv'))} "
+                     f"| {format_number(r.get('t15'))} "
                      f"| {r.get('comfort_class')} | [{directory.name}]({directory.name}/report.md) |")
     for bag, message in failures:
         lines.append(f"| {bag} | failed: {message} | | | | |")

@@ -11,7 +11,6 @@ damage-equivalent ranges; ``--reference-range [SIGNAL=]VALUE`` adds EN
 problem (DIR then as it was).
 """
 import sys
-from pathlib import Path
 
 from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.fatigue.evaluate import check_slopes, parse_reference_ranges

@@ -11,10 +11,9 @@ what could be read of a truncated or corrupt bag (warning printed), 2 error,
 import signal
 import sys
 
+from crane_twin.cli.options import number
 from crane_twin.report.exitcodes import FAILURE, PARTIAL, SUCCESS
 from crane_twin.stop import first_signal
-from crane_twin.cli.options import number
-
 
 
 def add_arguments(parser):
@@ -37,7 +36,8 @@ def add_arguments(parser):
 
 
 def run(args):
-    from crane_twin.nodes.replay import ReplayOptions, run as replay
+    from crane_twin.nodes.replay import ReplayOptions
+    from crane_twin.nodes.replay import run as replay
 
     options = ReplayOptions(rate=args.rate, start_offset_s=args.start_offset, loop=args.loop,
                             clock_hz=args.clock_hz, topics=tuple(args.topic),

@@ -40,12 +40,12 @@ import sys
 import time
 from pathlib import Path
 
-from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
-from crane_twin.errors import ConfigError, CraneTwinError
-from crane_twin.stop import STOP_SIGNALS, StopSignals, die_with_parent, mark_reported, signal_label
-from crane_twin.outputs import check_target, commit_directory, new_staging, partial_folder
 from crane_twin.cli.options import add_out_arguments, number
+from crane_twin.cycle import RUN_DURATION_S
+from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.outputs import check_target, commit_directory, new_staging, partial_folder
+from crane_twin.stop import STOP_SIGNALS, StopSignals, die_with_parent, mark_reported, signal_label
 from crane_twin.study.domains import lease_domain, share_domain
 
 # The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).

@@ -6,14 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 from crane_twin.cases import DEFAULT_CASE, parse_case
-from crane_twin.runtime.rates import STEP_RATE_HZ
+from crane_twin.cli.options import NUMBERS, add_out_arguments, number
+from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 from crane_twin.errors import ConfigError, SignalError
+from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
 from crane_twin.report.render import headline, to_json
 from crane_twin.runtime.inprocess import result_report
-from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
-from crane_twin.cli.options import NUMBERS, add_out_arguments, number
+from crane_twin.runtime.rates import STEP_RATE_HZ
 
 STEP_S = 1.0 / STEP_RATE_HZ  # one RK4 step [s]
 STEP_NS = round(1e9 / STEP_RATE_HZ)  # the same [ns]
@@ -28,8 +28,10 @@ def add_arguments(parser):
     parser.add_argument("--config", type=Path, default=None, help="parameter file in config/crane.yaml's format")
     parser.add_argument("--duration", type=number("duration"), default=RUN_DURATION_S,
                         help=f"simulated time [s] (default {RUN_DURATION_S:g}; the paper's indices use {CYCLE_END_S:g})")
-    parser.add_argument("--accel-decimation", type=number("decimation"), default=10, help="10 kHz / N for the acceleration streams (default 10 -> 1 kHz)")
-    parser.add_argument("--joint-decimation", type=number("decimation"), default=100, help="10 kHz / N for the joint streams (default 100 -> 100 Hz)")
+    parser.add_argument("--accel-decimation", type=number("decimation"), default=10,
+                        help="10 kHz / N for the acceleration streams (default 10 -> 1 kHz)")
+    parser.add_argument("--joint-decimation", type=number("decimation"), default=100,
+                        help="10 kHz / N for the joint streams (default 100 -> 100 Hz)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
     parser.add_argument("--check-convergence", action="store_true",
                         help="repeat the run at half the RK4 step and report the largest relative change of "

@@ -13,12 +13,17 @@ both call this package; see docs/comfort.md.
 """
 from crane_twin.comfort.evaluator import SCHEMA, ComfortEvaluator, evaluate
 from crane_twin.comfort.guidance import comfort_scale, health_guidance
-from crane_twin.comfort.presets import (AXES, LOCATION_PRESETS, LOCATIONS, STANDARDS,
-                                        SV_LOCATIONS, resolve_presets)
+from crane_twin.comfort.presets import AXES, LOCATION_PRESETS, LOCATIONS, STANDARDS, SV_LOCATIONS, resolve_presets
 from crane_twin.comfort.timebase import check_samples, regularize
-from crane_twin.comfort.weighting import (ERROR_BOUND, WEIGHTING_NAMES, WEIGHTINGS,
-                                          DigitalWeighting, analog_response, design,
-                                          error_table)
+from crane_twin.comfort.weighting import (
+                                        ERROR_BOUND,
+                                        WEIGHTING_NAMES,
+                                        WEIGHTINGS,
+                                        DigitalWeighting,
+                                        analog_response,
+                                        design,
+                                        error_table,
+)
 
 __all__ = [
     "SCHEMA", "ComfortEvaluator", "evaluate", "comfort_scale", "health_guidance", "AXES",

@@ -11,13 +11,13 @@ from collections.abc import Mapping
 import numpy as np
 from scipy import signal
 
-from crane_twin.errors import SignalError
 from crane_twin.comfort import combine
 from crane_twin.comfort import weighting as _w
 from crane_twin.comfort.guidance import comfort_scale, health_guidance
 from crane_twin.comfort.metrics import MetricState
 from crane_twin.comfort.presets import AXES, LOCATIONS, SV_LOCATIONS, resolve_presets
 from crane_twin.comfort.timebase import check_number, check_samples
+from crane_twin.errors import SignalError
 
 try:
     # scipy's own compiled SOS kernel, as sosfilt calls it after its argument

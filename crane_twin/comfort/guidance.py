@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-from crane_twin.errors import SignalError
 from crane_twin.comfort.timebase import check_number
+from crane_twin.errors import SignalError
 
 #: ISO 2631-1:1997 Annex C.2.3: (lower, upper) [m/s²] of each comfort class.
 #: The standard's classes overlap on purpose; a value may be in two.

@@ -268,7 +268,8 @@ class Problem:
             raise ConfigError("give at least one --vary PATH=LOW:HIGH")
         paths = [b.path for b in self.bounds]
         if len(set(paths)) != len(paths):
-            raise ConfigError(f"--vary: a parameter is given twice: {', '.join(sorted({p for p in paths if paths.count(p) > 1}))}")
+            twice = sorted({p for p in paths if paths.count(p) > 1})
+            raise ConfigError(f"--vary: a parameter is given twice: {', '.join(twice)}")
         if not self.cases:
             raise ConfigError("give at least one case (--cases)")
 

@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from crane_twin.design.record import INDEX_COLUMNS, LOAD_COLUMNS
-from crane_twin.robot.frames import CRANE_JOINTS
 from crane_twin.design.store import atomic_write_text
 from crane_twin.errors import ConfigError
 from crane_twin.outputs import staged_directory
 from crane_twin.report.plots import save_figure
 from crane_twin.report.render import format_number
+from crane_twin.robot.frames import CRANE_JOINTS
 
 __all__ = ["NUMERIC_INDICES", "MAXIMISED", "check_objectives", "pareto_front", "variant_table", "write_sweep_report"]
 
@@ -295,7 +295,8 @@ def _blocks(plan, rows, counts_text, objectives, plot_dir):
                            f"{r['case']} {', '.join(f'{c}={_fmt(r.get(c))}' for c in cols)}: "
                            f"{r.get('convergence_index')} moved {100 * r.get('convergence_max_change', 0):.1f} %"
                            for r in converged[:20]) if converged else "")))
-    header = cols + ["case", "status"] + [_titled(c) for c in _TABLE_INDICES] + (["converged"] if plan.settings.get("check_convergence") else [])
+    header = (cols + ["case", "status"] + [_titled(c) for c in _TABLE_INDICES]
+              + (["converged"] if plan.settings.get("check_convergence") else []))
     table = [[_fmt(r.get(c)) for c in cols] + [r.get("case", r.get("base_case", "")), r.get("status", "")]
              + [_fmt(r.get(c)) for c in _TABLE_INDICES]
              + ([_fmt(r.get("converged"))] if plan.settings.get("check_convergence") else []) for r in rows]

@@ -197,7 +197,7 @@ def run_sweep(plan: SweepPlan, store, executor, on_row=None) -> RunCounts:
             on_row(row)
 
     if executor is None:
-        for task, key in todo:
+        for task, _key in todo:
             finish(task, evaluate_variant(task))
     else:
         for task, row, error in executor.run(evaluate_variant, [t for t, _ in todo]):

@@ -17,8 +17,15 @@ from importlib import metadata
 import numpy as np
 
 from crane_twin.errors import ConfigError
-from crane_twin.fatigue.rainflow import (N_REF, RESIDUAL_RULE, SLOPES, count_cycles, damage_equivalent_range,
-                                         load_spectrum, stress_history_parameter)
+from crane_twin.fatigue.rainflow import (
+    N_REF,
+    RESIDUAL_RULE,
+    SLOPES,
+    count_cycles,
+    damage_equivalent_range,
+    load_spectrum,
+    stress_history_parameter,
+)
 
 __all__ = ["SCHEMA", "slope_key", "check_slopes", "check_n_ref", "parse_reference_ranges", "evaluate_signals",
            "signal_figures"]

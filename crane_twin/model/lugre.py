@@ -13,7 +13,8 @@ import numpy as np
 
 from crane_twin import kernels
 
-__all__ = ["friction_row", "stribeck_force", "steady_state_force", "prescribed_motion_force", "spring_pulled_mass", "CANUDAS_1995"]
+__all__ = ["friction_row", "stribeck_force", "steady_state_force", "prescribed_motion_force", "spring_pulled_mass",
+           "CANUDAS_1995"]
 
 #: Canudas de Wit et al. (1995) single-mass parameters: σ0 [N/m], σ1 [N·s/m], σ2 [N·s/m], F_C, F_S [N], v_S [m/s].
 CANUDAS_1995 = {"sigma0": 1e5, "sigma1": np.sqrt(1e5), "sigma2": 0.4, "Fc": 1.0, "Fs": 1.5, "vs": 1e-3}

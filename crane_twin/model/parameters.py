@@ -157,7 +157,8 @@ def _check_leaf(key, spec, leaf):
     shape, _, lo, hi, extra = spec
 
     def bad_type():
-        return ConfigError(f"{key}: expected {'a number' if shape == () else f'an array of numbers of shape {shape}'}, got {_shown(value)}")
+        expected = "a number" if shape == () else f"an array of numbers of shape {shape}"
+        return ConfigError(f"{key}: expected {expected}, got {_shown(value)}")
 
     try:
         flat = np.asarray(value)
@@ -209,7 +210,8 @@ def _cross_checks(values):
     lo, hi = links["jib_length"], links["jib_length"] + links["telescope_stroke"]
     for z in cyc["telescope"]:
         if not lo - 1e-12 <= z <= hi + 1e-12:
-            raise ConfigError(f"cycle.telescope: {z} m outside the telescope's range [{lo:g}, {hi:g}] m (links.jib_length + links.telescope_stroke)")
+            raise ConfigError(f"cycle.telescope: {z} m outside the telescope's range [{lo:g}, {hi:g}] m "
+                              "(links.jib_length + links.telescope_stroke)")
     spans = motion_spans(cyc)
     late = [m for m, (t0, t1) in spans.items() if t1 > cyc["end_time"] + 1e-12]
     if late:
@@ -250,7 +252,7 @@ class CraneParameters:
         """Plain, JSON-able copy of the file's content (value, unit, origin per key)."""
         return copy.deepcopy(self.raw)
 
-    def replaced(self, path: str, value) -> "CraneParameters":
+    def replaced(self, path: str, value) -> CraneParameters:
         """A validated copy with the leaf at dotted ``path`` (e.g. ``"seat.mass"``) set to ``value``."""
         raw = copy.deepcopy(self.raw)
         node = raw

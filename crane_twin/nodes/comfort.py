@@ -42,17 +42,25 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
 from crane_twin.bag.encode import stamped_float64_template
-from crane_twin.comfort import ComfortEvaluator, STANDARDS, combine, comfort_scale
+from crane_twin.comfort import STANDARDS, ComfortEvaluator, combine, comfort_scale
 from crane_twin.comfort.presets import LOCATIONS
 from crane_twin.cycle import CYCLE_END_S
 from crane_twin.errors import ConfigError, CraneTwinError, SignalError
-from crane_twin.nodes.runtime import EXIT_USER_ERROR, reject_undeclared_parameters
-from crane_twin.nodes.convert import (NS, VECTOR_OFFSET, cdr_frame_id, cdr_stamped_vector, comfort_level,
-                                      diagnostic_status, publish_encoded, time_msg)
+from crane_twin.nodes.convert import (
+    NS,
+    VECTOR_OFFSET,
+    cdr_frame_id,
+    cdr_stamped_vector,
+    comfort_level,
+    diagnostic_status,
+    publish_encoded,
+    time_msg,
+)
 from crane_twin.nodes.flow import Poller, ProgressGate, ProgressPublisher, progress_topic, publishers_matched
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import LATCHED_QOS, STREAM_QOS, overridable
+from crane_twin.nodes.runtime import EXIT_USER_ERROR, reject_undeclared_parameters
 
 __all__ = ["ComfortNode", "main", "MESSAGE_TYPES"]
 

@@ -28,8 +28,8 @@ import struct
 import threading
 import time
 
-from rclpy.callback_groups import CallbackGroup
 from builtin_interfaces.msg import Time
+from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidHandle
 
 from crane_twin.nodes.convert import NS, time_ns

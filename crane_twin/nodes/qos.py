@@ -14,7 +14,7 @@ so each policy can be overridden per topic from a parameter file, e.g.
 ``qos_overrides./crane/seat/imu.publisher.depth: 100`` (rclpy's standard
 mechanism). Best-effort overrides defeat the no-loss guarantee.
 """
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 __all__ = ["STREAM_QOS", "LATCHED_QOS", "PROGRESS_QOS", "SETPOINT_QOS", "overridable"]

@@ -50,14 +50,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from crane_twin.bag import BagWriter, qos_profiles_yaml
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE
 from crane_twin.errors import ConfigError
-from crane_twin.safeyaml import load_yaml_file
-from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.convert import NS
 from crane_twin.nodes.flow import Poller, ProgressPublisher, cdr_stamp_ns, progress_topic
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import STREAM_QOS
+from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.robot.frames import LOAD_TOPICS
+from crane_twin.safeyaml import load_yaml_file
 from crane_twin.view.tf import TF_STATIC_TOPIC, TF_TOPIC, tf2_msgs_available
 
 __all__ = ["RecorderNode", "main", "RUN_TOPICS", "LATCHED_TOPICS", "message_class"]

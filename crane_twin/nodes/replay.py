@@ -30,10 +30,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from crane_twin.report.analysis import open_input
 from crane_twin.bag.msgdefs import share_directories
 from crane_twin.bag.rosbag2_meta import qos_offers
 from crane_twin.errors import BagError, ConfigError
+from crane_twin.report.analysis import open_input
 
 CLOCK_TOPIC = "/clock"
 

@@ -42,29 +42,29 @@ import threading
 import time
 
 import numpy as np
+from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from crane_twin.bag.encode import clock_template, joint_state_template
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE, parse_case
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import CraneTwinError
-from crane_twin.nodes.runtime import reject_undeclared_parameters
-from crane_twin.bag.encode import clock_template, joint_state_template
+from crane_twin.model.loads import LOADS_DECIMATION
 from crane_twin.nodes.convert import NS, imu_template, publish_encoded, trajectory_knots, wrench_template
 from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
-from crane_twin.runtime.pipeline import STEP_RATE_HZ, TwinStream
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
-from crane_twin.model.loads import LOADS_DECIMATION
-from crane_twin.robot.frames import LOAD_TOPICS
+from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.visuals import TwinVisuals
+from crane_twin.robot.frames import LOAD_TOPICS
+from crane_twin.runtime.pipeline import STEP_RATE_HZ, TwinStream
 
 __all__ = ["SimulatorNode", "main", "imu_topic", "IMU_FRAME"]
 

@@ -1,6 +1,7 @@
 """Trajectory node: the paper's operating cycle for one case, as one JointTrajectory, ahead of time.
 
-It publishes (once the domain guard has settled, :mod:`crane_twin.nodes.guard`) exactly the knots of :func:`crane_twin.cycle.operating_cycle`
+It publishes (once the domain guard has settled, :mod:`crane_twin.nodes.guard`) exactly the knots of
+:func:`crane_twin.cycle.operating_cycle`
 (positions, velocities and accelerations, ``time_from_start`` in exact
 nanoseconds) once, on ``/crane/drive_setpoints`` with reliable,
 transient-local QoS, so a simulator started before or after it receives the
@@ -17,11 +18,11 @@ from trajectory_msgs.msg import JointTrajectory
 
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE, parse_case
 from crane_twin.cycle import operating_cycle
-from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.convert import NS, trajectory_msg
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import SETPOINT_QOS, overridable
+from crane_twin.nodes.runtime import reject_undeclared_parameters
 
 __all__ = ["TrajectoryNode", "main"]
 

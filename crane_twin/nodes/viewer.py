@@ -34,10 +34,17 @@ from crane_twin.bag.encode import TF_MESSAGE
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE
 from crane_twin.nodes.flow import Poller, cdr_stamp_ns, progress_topic
 from crane_twin.nodes.guard import declare_guard
-from crane_twin.nodes.qos import PROGRESS_QOS
 from crane_twin.nodes.params import ParameterSet, check_choice
-from crane_twin.nodes.recorder import (DERIVE_TF, JOINT_STATES, LATCHED_SUB_QOS, LATCHED_TOPICS, LIVE_TF_TOPICS,
-                                       RUN_TOPICS, message_class)
+from crane_twin.nodes.qos import PROGRESS_QOS
+from crane_twin.nodes.recorder import (
+    DERIVE_TF,
+    JOINT_STATES,
+    LATCHED_SUB_QOS,
+    LATCHED_TOPICS,
+    LIVE_TF_TOPICS,
+    RUN_TOPICS,
+    message_class,
+)
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.robot.frames import LOAD_TOPICS
 from crane_twin.view.server import DEFAULT_PORT, FoxgloveView

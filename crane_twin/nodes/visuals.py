@@ -137,9 +137,10 @@ class TwinVisuals:
         self._tf = self._tf_static = None
         self.source = None
         if tf2_msgs_available():
-            from tf2_msgs.msg import TFMessage
-            from crane_twin.nodes.tfrecord import TF_QOS_DICT
             from rclpy.qos import QoSProfile
+            from tf2_msgs.msg import TFMessage
+
+            from crane_twin.nodes.tfrecord import TF_QOS_DICT
             self.source = TfSource(params, case)
             self._tf_static = node.create_publisher(TFMessage, TF_STATIC_TOPIC, LATCHED_QOS)
             self._tf = node.create_publisher(TFMessage, TF_TOPIC, QoSProfile(depth=TF_QOS_DICT["depth"]),

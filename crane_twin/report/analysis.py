@@ -7,11 +7,10 @@ sensor axes to ISO axes, put every location on one uniform time base
 and evaluate (``crane_twin.comfort.evaluate``). What was done to the data
 is kept in the report's ``source`` block, which report.md shows.
 """
-from dataclasses import dataclass, field
-from pathlib import Path
-
 import itertools
 import math
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +19,7 @@ from crane_twin.bag.cdr import choose_time_base
 from crane_twin.errors import BagError, ConfigError, SignalError
 from crane_twin.report.instant import recorded_report_instant
 from crane_twin.report.mapping import build_channels
+
 
 @dataclass
 class LocationRecord:

@@ -17,8 +17,15 @@ from crane_twin.errors import BagError
 from crane_twin.fatigue.evaluate import evaluate_signals
 from crane_twin.fatigue.sources import WRENCH, read_signals
 from crane_twin.report import plots
-from crane_twin.report.render import _CSS, _html_table, _markdown_table, fatigue_table, format_number, html_figures, \
-    to_json
+from crane_twin.report.render import (
+    _CSS,
+    _html_table,
+    _markdown_table,
+    fatigue_table,
+    format_number,
+    html_figures,
+    to_json,
+)
 
 __all__ = ["render_fatigue_markdown", "render_fatigue_html", "write_fatigue", "summary_line", "bag_fatigue"]
 

@@ -41,7 +41,7 @@ class Executor(ABC):
             ``None``), else ``None``.
         """
 
-    def close(self, cancel: bool = False):
+    def close(self, cancel: bool = False):  # noqa: B027  (a hook: nothing to release by default)
         """Release workers or the cluster connection.
 
         Parameters

@@ -10,8 +10,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
-
+from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.runtime.inprocess import simulated_case
 
 __all__ = ["run_case_in_process", "add_convergence", "config_argument", "REPORT_PROVENANCE", "report_figures"]

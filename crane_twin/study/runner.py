@@ -17,7 +17,6 @@ from pathlib import Path
 from crane_twin.stop import die_with_parent
 from crane_twin.study.domains import lease_domain
 
-
 # The crane-twin command in this interpreter (crane_twin.cli has no __main__;
 # the console script may not be on PATH inside a worker).
 CLI_BOOTSTRAP = "import sys; from crane_twin.cli import main; sys.exit(main())"

@@ -9,8 +9,15 @@ import json
 import math
 from pathlib import Path
 
-from crane_twin.report.paper import (AXES, PAPER_TABLES, TABLE_LOCATION_TITLES, TABLE_LOCATIONS, check_claims,
-                                     compare_table, format_duration)
+from crane_twin.report.paper import (
+    AXES,
+    PAPER_TABLES,
+    TABLE_LOCATION_TITLES,
+    TABLE_LOCATIONS,
+    check_claims,
+    compare_table,
+    format_duration,
+)
 from crane_twin.report.render import format_number, index_table, to_json
 
 STUDY_SCHEMA = "crane_twin.study/1"
@@ -243,7 +250,7 @@ def render_study_markdown(study, figure=None):
            f"- **path**: {'in-process (no ROS)' if s.get('in_process') else 'crane-twin run (ROS 2 nodes, MCAP)'}"]
     if s.get("check_convergence"):
         bad = study.get("unconverged", [])
-        out.append(f"- **convergence** (each case again at half the RK4 step; > 2 % change = not converged): "
+        out.append("- **convergence** (each case again at half the RK4 step; > 2 % change = not converged): "
                    + (f"{len(bad)} case(s) NOT converged: {', '.join(bad)}" if bad else "every case converged"))
     out.append("")
     out += ["## SV_RMS, SV_VDV and T15 across cases (paper Fig. 11)", ""]

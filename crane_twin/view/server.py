@@ -117,8 +117,9 @@ class FoxgloveView:
 
     def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, name: str = "crane_twin"):
         try:
-            import foxglove
             from foxglove.websocket import Capability
+
+            import foxglove
         except ImportError:
             raise ViewError("viewing needs the foxglove-sdk package (pip install 'crane_twin[view]' "
                             "or pip install foxglove-sdk)") from None
@@ -137,7 +138,7 @@ class FoxgloveView:
         self.port = port
         hint_refused_clients()
 
-    def start(self) -> "FoxgloveView":
+    def start(self) -> FoxgloveView:
         """Start serving (idempotent); :attr:`port` is then the bound port.
 
         Raises

@@ -134,7 +134,7 @@ class TfSource:
         return np.array([names.index(n) for n in self.coordinate_names])
 
 
-def tf_source_from_metadata(record) -> "TfSource | None":
+def tf_source_from_metadata(record) -> TfSource | None:
     """The TF source of the crane a bag of ours was recorded with, from its ``crane_twin`` record.
 
     For bags recorded before ``/tf`` was written (or with ``derive_tf: off``):
