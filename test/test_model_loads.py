@@ -56,16 +56,21 @@ def test_ten_kilograms_more_load_show_at_every_joint(params):
     assert np.all(b - a > 9.0 * params["gravity"])
 
 
-def test_support_history_equals_the_live_support_forces(params):
+def test_support_history_equals_the_paper_form_reference(params):
+    """The compiled kinematics' support forces (what simulate records) against the numpy reference."""
     sim = Simulator(params, "D1-F2-d20-F")
     rng = np.random.default_rng(17)
     q = sim.q + 0.01 * rng.standard_normal((3, 19))
     qd = 0.1 * rng.standard_normal((3, 19))
     base, seat = support_force_history(sim.arrays, q, qd)
+    fast_base, fast_seat = sim.support_force_history(q, qd)
+    scale = np.abs(base).max()
+    np.testing.assert_allclose(fast_base, base, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(fast_seat, seat, rtol=0, atol=1e-9 * scale)
     for k in range(3):
         b, s = sim.support_forces(q[k], qd[k])
-        np.testing.assert_array_equal(base[k], b)
-        np.testing.assert_array_equal(seat[k], s)
+        np.testing.assert_array_equal(fast_base[k], b)
+        np.testing.assert_array_equal(fast_seat[k], s)
 
 
 def test_moving_cycle_loads_differ_from_rest(params):

@@ -24,8 +24,7 @@ from crane_twin.cycle import DRIVE_NAMES, RUN_DURATION_S, operating_cycle
 from crane_twin.errors import ConfigError, SimulationDiverged
 from crane_twin.model.arrays import DRIVEN_JOINTS, LOCATIONS, build_arrays
 from crane_twin.model.decimation import Decimator
-from crane_twin.model.loads import LOADS_DECIMATION, support_force_history
-from crane_twin.model.reference import ReferenceModel
+from crane_twin.model.loads import LOADS_DECIMATION
 
 __all__ = [
     "COORDINATE_NAMES", "LOCATIONS", "DT_NS", "StepBlock", "Simulator", "SimulationResult", "simulate",
@@ -320,10 +319,6 @@ class Simulator:
     def support_forces(self, q=None, qd=None):
         """Forces of the supports at the state (default current) [N], world axes.
 
-        The paper-form deflections of :meth:`ReferenceModel.support_point_forces`
-        (numpy, one state), so that the same numbers come from a recorded state
-        (:func:`crane_twin.model.loads.support_force_history`) as from the live one.
-
         Returns
         -------
         base : (8, 3)
@@ -332,9 +327,57 @@ class Simulator:
             Force of each seat support on the seat (Table 2 order); the column
             receives the opposite force at the same point.
         """
-        q = self.q if q is None else np.asarray(q, float)
-        qd = self.qd if qd is None else np.asarray(qd, float)
-        return ReferenceModel(self.arrays).support_point_forces(q, qd)
+        q = self.q if q is None else q
+        qd = self.qd if qd is None else qd
+        base, seat = self.support_force_history(np.reshape(q, (1, 19)), np.reshape(qd, (1, 19)))
+        return base[0], seat[0]
+
+    def support_force_history(self, q, qd):
+        """Base and seat support forces along a recorded state [N], world axes.
+
+        The compiled kinematics give each sample's frames and body velocities;
+        the spring-damper forces of all samples follow in a few array operations
+        (a per-sample numpy model took 1.7 ms a sample, doubling ``simulate``).
+        :func:`crane_twin.model.loads.support_force_history` is the paper-form
+        numpy check of the same numbers (``test/test_model_loads.py``).
+
+        Parameters
+        ----------
+        q, qd : (n, 19)
+            Coordinates [m | rad] and rates.
+
+        Returns
+        -------
+        base : (n, 8, 3)
+        seat : (n, 4, 3)
+        """
+        q = np.ascontiguousarray(np.reshape(q, (-1, 19)), float)
+        qd = np.ascontiguousarray(np.reshape(qd, (-1, 19)), float)
+        n = q.shape[0]
+        R = np.empty((n, 3, 3, 3))      # bodies 0 (base), 1 (column), 8 (seat)
+        p = np.empty((n, 3, 3))
+        Vb, Vcol, Vseat = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
+        for k in range(n):
+            K.kinematics_and_bias(self._model_without_supports, self._data, q[k], qd[k])
+            Rf, pf, Vc, Vs = self._data.R, self._data.p, self._data.Vc, self._data.Vs
+            R[k], p[k] = Rf[[0, 1, 8]], pf[[0, 1, 8]]
+            Vb[k], Vcol[k], Vseat[k] = Vc[5], Vc[6], Vs[5]
+        a = self.arrays
+        bsup, ssup = np.asarray(a.bsup), np.asarray(a.ssup)
+        # base: point P = p0 + R0 r, velocity v = v0 + w0 x P; force -(k (P - P0) + c v)
+        P = p[:, None, 0] + np.einsum("nij,sj->nsi", R[:, 0], bsup[:, 0:3])
+        v = Vb[:, None, 3:6] + np.cross(Vb[:, None, 0:3], P)
+        base = -(bsup[None, :, 6:9] * (P - bsup[None, :, 3:6]) + bsup[None, :, 9:12] * v)
+        # seat: relative deflection and velocity in the column's axes
+        Rc = R[:, 1]
+        P = p[:, None, 2] + np.einsum("nij,sj->nsi", R[:, 2], ssup[:, 0:3])
+        Pc = p[:, None, 1] + np.einsum("nij,sj->nsi", Rc, ssup[:, 3:6])
+        vrel = (Vseat[:, None, 3:6] + np.cross(Vseat[:, None, 0:3], P)) - (Vcol[:, None, 3:6]
+                                                                            + np.cross(Vcol[:, None, 0:3], P))
+        local = (ssup[None, :, 6:9] * np.einsum("nji,nsj->nsi", Rc, P - Pc)
+                 + ssup[None, :, 9:12] * np.einsum("nji,nsj->nsi", Rc, vrel))
+        seat = -np.einsum("nij,nsj->nsi", Rc, local)
+        return base, seat
 
     def accelerations(self, drive_pos=None, drive_vel=None):
         """Generalised accelerations q̈ (19) at the current state and drive input."""
@@ -457,7 +500,7 @@ class SimulationResult:
     streams (``joint_time_ns``): ``q``, ``qd``, ``drive_effort``, ``friction``,
     ``friction_coefficient`` (anti-aliased), and ``base_support_force``
     (n, 8, 3), ``seat_support_force`` (n, 4, 3) [N, world axes] computed from
-    those q, q̇ (:func:`crane_twin.model.loads.support_force_history`).
+    those q, q̇ (:meth:`Simulator.support_force_history`).
     Loads-rate streams (``loads_time_ns``): ``reaction_force`` [N],
     ``reaction_moment`` [N·m] (n, 7, 3), the wrench each crane link receives at
     its joint, in its own frame (anti-aliased; :mod:`crane_twin.model.loads`).
@@ -618,7 +661,7 @@ def simulate(params, case, duration_s=RUN_DURATION_S, accel_decimation=10, joint
     cols = np.cumsum([0, 19, 19, 5, 7, 7])
     part = [joint[:, cols[i]:cols[i + 1]] for i in range(5)]
     if support_forces:
-        base_force, seat_force = support_force_history(sim.arrays, part[0], part[1])
+        base_force, seat_force = sim.support_force_history(part[0], part[1])
     else:
         base_force, seat_force = np.zeros((joint.shape[0], 0, 3)), np.zeros((joint.shape[0], 0, 3))
     stats = {
