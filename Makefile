@@ -25,8 +25,9 @@ $(STAMP): setup.py setup.cfg pyproject.toml package.xml $(wildcard crane_twin/mo
 run: $(STAMP)
 	$(BIN)/crane-twin run --case $(CASE) --out $(OUT)
 
+# Everything, on both cores (each pytest worker leases a ROS domain of its own).
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2
 
 # The edit loop: every test that starts no ROS and no child process (markers set by
 # test/_kinds.py from what each test does), on both cores, after the linter.
