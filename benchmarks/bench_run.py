@@ -190,7 +190,7 @@ def main():
     parser.add_argument("--busy-unpinned", action="store_true", help="do not pin the busy loop to one CPU")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS domain of the --real-time runs (shared with the controller); "
-                             "default 20 + pid % 80")
+                             "default 20 + pid %% 80")
     args = parser.parse_args()
     here = Path(__file__).resolve().parents[1]
     trees = {"this": here}

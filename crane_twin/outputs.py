@@ -33,9 +33,10 @@ from pathlib import Path
 
 from crane_twin.errors import CraneTwinError
 
-__all__ = ["OutputError", "MANIFEST", "OWN_NAMES", "check_inputs_outside", "check_target", "commit_directory",
-           "foreign_files", "manifest_name", "own_files", "output_errors", "partial_folder", "staged_directory",
-           "new_staging", "replace_directory"]
+__all__ = ["OutputError", "atomic_file", "atomic_write_text", "MANIFEST", "OWN_NAMES",
+           "check_inputs_outside", "check_target", "commit_directory", "foreign_files", "manifest_name",
+           "own_files", "output_errors", "partial_folder", "staged_directory", "new_staging",
+           "replace_directory"]
 
 STAGING_PREFIX = ".staging-"
 #: The manifest a staged output carries (``{command}`` its command): ``{"command": ..., "files":
@@ -63,6 +64,40 @@ OWN_NAMES = {
 
 class OutputError(CraneTwinError):
     """An output folder cannot be written as asked."""
+
+
+@contextlib.contextmanager
+def atomic_file(path, error=OutputError):
+    """Write ``path`` whole or not at all: yields a temporary path beside it to write, then
+    fsyncs it and renames it over ``path`` (a reader never sees half a file; a crash leaves
+    the old file or the new one, never a mix).
+
+    Parameters
+    ----------
+    path : path-like
+        The file to replace.
+    error : type
+        The :class:`CraneTwinError` raised, naming ``path``, when the folder cannot be written.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}{path.suffix}")
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise error(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def atomic_write_text(path, text: str, error=OutputError) -> None:
+    """Replace ``path`` by a file holding ``text`` (UTF-8) through :func:`atomic_file`."""
+    with atomic_file(path, error) as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
 
 
 def _writable_parent(target: Path) -> Path:

@@ -25,12 +25,12 @@ LAYERS = [
     ("drives",),
     ("setpoints",),
     ("kernels",),
-    ("outputs", "cases", "safeyaml", "stop"),
+    ("outputs", "cases", "safeyaml", "stop", "share"),
     ("errors", "constants"),
 ]
 #: Packages that must run without a ROS install.
 ROS_FREE = ("model", "comfort", "bag", "report", "design", "study", "robot", "runtime", "fatigue",
-            "cycle", "drives", "setpoints", "kernels", "outputs", "cases", "stop", "constants")
+            "cycle", "drives", "setpoints", "kernels", "outputs", "cases", "stop", "constants", "share")
 
 
 @pytest.fixture(scope="module")

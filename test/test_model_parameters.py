@@ -100,13 +100,13 @@ def test_default_config_found_in_installed_share_dir(tmp_path, monkeypatch):
     """Installed (not a source tree): <prefix>/share/crane_twin/config/crane.yaml."""
     import sys
 
-    from crane_twin.model import parameters
+    from crane_twin import share as share_module
 
     share = tmp_path / "share" / "crane_twin" / "config"
     share.mkdir(parents=True)
     (share / "crane.yaml").write_text(default_config_path().read_text())
-    installed = tmp_path / "lib" / "site-packages" / "crane_twin" / "model" / "parameters.py"
-    monkeypatch.setattr(parameters, "__file__", str(installed))
+    installed = tmp_path / "lib" / "site-packages" / "crane_twin" / "share.py"
+    monkeypatch.setattr(share_module, "__file__", str(installed))
     monkeypatch.setattr(sys, "prefix", str(tmp_path))
     assert default_config_path() == share / "crane.yaml"
     assert load_parameters()["seat"]["mass"] == 105.0

@@ -45,6 +45,7 @@ from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import ConfigError, CraneTwinError
 from crane_twin.outputs import check_target, commit_directory, new_staging, partial_folder
+from crane_twin.share import share_file
 from crane_twin.stop import STOP_SIGNALS, StopSignals, die_with_parent, mark_reported, signal_label
 from crane_twin.study.domains import lease_domain, share_domain
 
@@ -96,13 +97,7 @@ def add_arguments(parser):
 
 def nodes_config_path() -> Path:
     """The package's ``config/nodes.yaml`` (source tree or installed share dir)."""
-    here = Path(__file__).resolve()
-    candidates = [here.parents[2] / "config" / "nodes.yaml",
-                  Path(sys.prefix) / "share" / "crane_twin" / "config" / "nodes.yaml"]
-    for path in candidates:
-        if path.is_file():
-            return path
-    raise ConfigError("config/nodes.yaml not found; looked in " + ", ".join(map(str, candidates)))
+    return share_file("config/nodes.yaml")
 
 
 def _ros_value(value) -> str:

@@ -1,10 +1,10 @@
 """Write the crane's URDF for a load case (robot_state_publisher, Foxglove, Pinocchio)."""
-import os
 import sys
 from pathlib import Path
 
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.errors import CraneTwinError
+from crane_twin.outputs import atomic_write_text
 
 
 def add_arguments(parser):
@@ -26,14 +26,8 @@ def run(args) -> int:
         return 0
     try:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        # a reader never sees half a file: write beside the target, then rename over it
-        tmp = args.out.with_name(f".{args.out.name}.{os.getpid()}.tmp")
-        try:
-            tmp.write_text(text)
-            os.replace(tmp, args.out)
-        finally:
-            tmp.unlink(missing_ok=True)
     except OSError as exc:
-        raise CraneTwinError(f"cannot write {args.out}: {exc.strerror}") from exc
+        raise CraneTwinError(f"cannot write {args.out}: {exc.strerror}") from None
+    atomic_write_text(args.out, text, CraneTwinError)  # a reader never sees half a file
     print(f"wrote {args.out} ({case.name})", file=sys.stderr)
     return 0

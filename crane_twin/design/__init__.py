@@ -12,8 +12,8 @@ each with one job (arrows point down to ``model`` and ``comfort``):
 - ``store``: the results keyed by content hash, written atomically, resumable.
 - ``sweep``: the plan of a sweep and its run through an executor.
 - ``report``: ``sweep.md`` and a self-contained ``sweep.html``.
-- ``convergence``: the half-step convergence guard (branch ``fastpath``).
-- ``optimize``: the optimiser (branch ``optimize``).
+- ``convergence``: the half-step convergence guard.
+- ``optimize``: the optimiser.
 
 Nothing is imported here, so that importing one module does not load the
 others (and the compiled kernel only loads when a run starts).

@@ -18,7 +18,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import shlex
 from pathlib import Path
 
@@ -27,10 +26,11 @@ import yaml
 
 from crane_twin.design.optimize import best_so_far, parameter_file_text
 from crane_twin.design.record import COMFORT_LOCATIONS, DEFAULT_STEP_NS
-from crane_twin.design.store import atomic_write_text
+from crane_twin.design.store import StoreError, atomic_write_text
 from crane_twin.design.variants import apply_assignments, check_path
 from crane_twin.errors import ConfigError
 from crane_twin.model.parameters import parameters_from_dict
+from crane_twin.outputs import atomic_file
 from crane_twin.report.plots import save_figure
 
 __all__ = ["write_outputs", "best_parameter_tree", "history_rows", "comfort_rows", "OUTPUT_FILES"]
@@ -146,10 +146,9 @@ def _write_plot(path, result):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.png")
-    save_figure(fig, tmp, dpi=110)
+    with atomic_file(path, StoreError) as tmp:
+        save_figure(fig, tmp, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def _aggregate(rows, objective):

@@ -23,9 +23,9 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
 
+from crane_twin import outputs
 from crane_twin.errors import CraneTwinError
 from crane_twin.outputs import check_target
 
@@ -62,26 +62,14 @@ def check_results_folder(out, command: str, overwrite: bool = False) -> Path:
 
 
 def atomic_write_text(path, text: str) -> None:
-    """Replace ``path`` by a file holding ``text``: temporary file, fsync, ``os.replace``.
+    """Replace ``path`` by a file holding ``text`` (:func:`crane_twin.outputs.atomic_write_text`).
 
     Raises
     ------
     StoreError
         The folder cannot be written.
     """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "w", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as error:
-        raise StoreError(f"cannot write {path}: {error.strerror}") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    outputs.atomic_write_text(path, text, StoreError)
 
 
 def _csv_value(value):

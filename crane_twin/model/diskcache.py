@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from crane_twin.outputs import OutputError, atomic_file
+
 __all__ = ["cache_dir", "content_key", "version_stamp", "load", "store"]
 
 #: Bump when the meaning of cached entries changes without their inputs changing.
@@ -86,8 +88,7 @@ def store(key, array):
         return
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / f"{key}.{os.getpid()}.tmp.npy"
-        np.save(tmp, np.asarray(array), allow_pickle=False)
-        os.replace(tmp, folder / f"{key}.npy")
-    except OSError:
+        with atomic_file(folder / f"{key}.npy") as tmp:  # tmp ends in .npy, so np.save keeps its name
+            np.save(tmp, np.asarray(array), allow_pickle=False)
+    except (OSError, OutputError):
         pass

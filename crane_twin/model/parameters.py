@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import numpy as np
 from crane_twin.drives import motion_distance, motion_spans, s_curve_min_jerk
 from crane_twin.errors import ConfigError
 from crane_twin.safeyaml import load_yaml_file
+from crane_twin.share import share_file
 
 __all__ = ["CraneParameters", "load_parameters", "default_config_path", "SCHEMA"]
 
@@ -116,22 +116,8 @@ SCHEMA = {
 
 def default_config_path() -> Path:
     """Path of the default ``crane.yaml``: the source tree's ``config/`` if
-    running from a checkout, else the installed ``share/crane_twin/config``."""
-    here = Path(__file__).resolve()
-    candidates = [
-        here.parents[2] / "config" / "crane.yaml",  # source tree / editable install
-        Path(sys.prefix) / "share" / "crane_twin" / "config" / "crane.yaml",
-    ]
-    try:  # a colcon/ament install
-        from ament_index_python.packages import get_package_share_directory  # noqa: PLC0415
-
-        candidates.append(Path(get_package_share_directory("crane_twin")) / "config" / "crane.yaml")
-    except Exception:  # ament_index is optional: not installed or package not indexed
-        pass
-    for path in candidates:
-        if path.is_file():
-            return path
-    raise ConfigError("default config crane.yaml not found; looked in " + ", ".join(str(p) for p in candidates))
+    running from a checkout, else the installed share folder (:func:`crane_twin.share.share_file`)."""
+    return share_file("config/crane.yaml")
 
 
 def _shown(value, limit=160):

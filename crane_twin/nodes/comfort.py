@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import bisect
 import json
-import os
 import sys
 
 import numpy as np
@@ -61,6 +60,7 @@ from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import LATCHED_QOS, STREAM_QOS, overridable
 from crane_twin.nodes.runtime import EXIT_USER_ERROR, reject_undeclared_parameters
+from crane_twin.outputs import atomic_write_text
 
 __all__ = ["ComfortNode", "main", "MESSAGE_TYPES"]
 
@@ -365,10 +365,7 @@ class ComfortNode(Node):
         self.report = report
         text = json.dumps(report, indent=2)
         if self.report_file:
-            tmp = f"{self.report_file}.tmp"
-            with open(tmp, "w") as f:
-                f.write(text + "\n")
-            os.replace(tmp, self.report_file)  # atomic: a reader never sees half a file
+            atomic_write_text(self.report_file, text + "\n")  # a reader never sees half a file
         if self.context.ok():  # not after SIGINT shut the context down
             self._report_pub.publish(String(data=text))
         sv = report.get("sv_rms")

@@ -58,6 +58,7 @@ from crane_twin.nodes.qos import STREAM_QOS
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.robot.frames import LOAD_TOPICS
 from crane_twin.safeyaml import load_yaml_file
+from crane_twin.share import share_file
 from crane_twin.view.tf import TF_STATIC_TOPIC, TF_TOPIC, tf2_msgs_available
 
 __all__ = ["RecorderNode", "main", "RUN_TOPICS", "LATCHED_TOPICS", "message_class"]
@@ -104,16 +105,6 @@ def message_class(type_name: str):
         raise ConfigError(f"message type {type_name!r} is not installed (expected pkg/msg/Type)") from None
 
 
-def default_crane_yaml() -> Path:
-    """The package's config/crane.yaml (source tree or installed share dir), as the model finds it."""
-    here = Path(__file__).resolve()
-    for path in (here.parents[2] / "config" / "crane.yaml",
-                 Path(sys.prefix) / "share" / "crane_twin" / "config" / "crane.yaml"):
-        if path.is_file():
-            return path
-    raise ConfigError("config/crane.yaml not found; set the recorder's crane_config parameter")
-
-
 class RecorderNode(Node):
     """Record the run's topics to one MCAP (see the module docstring)."""
 
@@ -158,7 +149,7 @@ class RecorderNode(Node):
         if not self.output.endswith(".mcap"):
             raise ConfigError(f"parameter 'output' = {self.output!r}: must end in .mcap")
 
-        crane_file = Path(self.crane_config) if self.crane_config else default_crane_yaml()
+        crane_file = Path(self.crane_config) if self.crane_config else share_file("config/crane.yaml")
         try:
             # The file as written (values with their units and sources). Read as
             # YAML, not through load_parameters, so that the recorder does not

@@ -14,11 +14,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from crane_twin.outputs import atomic_write_text
 from crane_twin.stop import die_with_parent
 from crane_twin.study.domains import lease_domain
 
-# The crane-twin command in this interpreter (crane_twin.cli has no __main__;
-# the console script may not be on PATH inside a worker).
+# The crane-twin command in this interpreter (the console script may not be on
+# PATH inside a worker).
 CLI_BOOTSTRAP = "import sys; from crane_twin.cli import main; sys.exit(main())"
 
 
@@ -163,9 +164,7 @@ def run_case(task):
 
 
 def _write_json(path, data):
-    tmp = Path(f"{path}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)  # atomic: a reader never sees half a file
+    atomic_write_text(path, json.dumps(data, indent=2) + "\n")  # a reader never sees half a file
 
 
 def _case_report(directory, outcome):
