@@ -17,7 +17,7 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from crane_twin.errors import BagError  # noqa: E402
-from crane_twin.nodes.replay import message_class  # noqa: E402
+from crane_twin.nodes.msgtypes import message_class  # noqa: E402
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 

@@ -8,15 +8,15 @@ import numpy as np
 
 from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.cli.options import NUMBERS, add_out_arguments, number
+from crane_twin.constants import STEP_NS, STEP_RATE_HZ
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 from crane_twin.errors import ConfigError, SignalError
 from crane_twin.outputs import check_inputs_outside, check_target, output_errors, staged_directory
 from crane_twin.report.render import headline, to_json
 from crane_twin.runtime.inprocess import result_report
-from crane_twin.runtime.rates import STEP_RATE_HZ
 
 STEP_S = 1.0 / STEP_RATE_HZ  # one RK4 step [s]
-STEP_NS = round(1e9 / STEP_RATE_HZ)  # the same [ns]
+
 #: The comfort node's sample rate (config/nodes.yaml comfort.sample_rate_hz) [Hz]: the rate of
 #: the acceleration streams at the default --accel-decimation 10.
 NODE_ACCEL_RATE_HZ = 1000.0

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from crane_twin.constants import LOCATIONS
+from crane_twin.constants import LOCATIONS, STEP_NS
 from crane_twin.cycle import CYCLE_END_S, DRIVE_NAMES, RUN_DURATION_S
 from crane_twin.design.specs import parse_factor
 from crane_twin.design.variants import apply_assignments, check_path, resolve_variant, variant_case
@@ -53,7 +53,7 @@ __all__ = ["VariantTask", "evaluate_variant", "task_key", "comfort_report", "eng
 
 #: The simulator's RK4 step [ns] (crane_twin.model.simulator.DT_NS; not imported
 #: here so that building tasks does not load the compiled kernel).
-DEFAULT_STEP_NS = 100_000
+DEFAULT_STEP_NS = STEP_NS
 COMFORT_LOCATIONS = LOCATIONS
 
 

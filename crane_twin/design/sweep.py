@@ -17,6 +17,7 @@ import time
 from dataclasses import dataclass, field
 
 from crane_twin.cases import CASE_NAMES, parse_case
+from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.design.designs import check_option, design_points
 from crane_twin.design.record import DEFAULT_STEP_NS, VariantTask, evaluate_variant, task_key
 from crane_twin.errors import UnknownCaseError
@@ -84,7 +85,7 @@ class SweepPlan:
     settings: dict = field(default_factory=dict)
 
 
-def plan_sweep(params, axes, cases, *, design="grid", samples=None, seed=0, duration_s=14.0,
+def plan_sweep(params, axes, cases, *, design="grid", samples=None, seed=0, duration_s=RUN_DURATION_S,
                step_ns=DEFAULT_STEP_NS, check_convergence=False) -> SweepPlan:
     """Build and check the plan of a sweep.
 

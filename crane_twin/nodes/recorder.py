@@ -36,7 +36,6 @@ close the file properly; a SIGKILL leaves the finished chunks, which
 """
 from __future__ import annotations
 
-import importlib
 import re
 import sys
 import time
@@ -49,10 +48,12 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from crane_twin.bag import BagWriter, qos_profiles_yaml
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE
+from crane_twin.constants import LOCATIONS
 from crane_twin.errors import ConfigError
 from crane_twin.nodes.convert import NS
 from crane_twin.nodes.flow import Poller, ProgressPublisher, cdr_stamp_ns, progress_topic
 from crane_twin.nodes.guard import declare_guard
+from crane_twin.nodes.msgtypes import message_class
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import STREAM_QOS
 from crane_twin.nodes.runtime import reject_undeclared_parameters
@@ -61,9 +62,9 @@ from crane_twin.safeyaml import load_yaml_file
 from crane_twin.share import share_file
 from crane_twin.view.tf import TF_STATIC_TOPIC, TF_TOPIC, tf2_msgs_available
 
-__all__ = ["RecorderNode", "main", "RUN_TOPICS", "LATCHED_TOPICS", "message_class"]
+__all__ = ["RecorderNode", "main", "RUN_TOPICS", "LATCHED_TOPICS"]
 
-_LOCS = ("seat_mount", "seat", "backrest", "feet")
+_LOCS = LOCATIONS
 #: The twin's topics and their types.
 RUN_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -94,15 +95,6 @@ PROGRESS_TOPICS = ["/clock", "/crane/joint_states", *[f"/crane/{loc}/imu" for lo
                    *[f"/crane/comfort/weighted/{loc}" for loc in _LOCS]]
 LATCHED_SUB_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def message_class(type_name: str):
-    """The Python class of ``pkg/msg/Type``; ConfigError if it is not installed."""
-    try:
-        pkg, kind, name = type_name.split("/")
-        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-    except (ValueError, ImportError, AttributeError):
-        raise ConfigError(f"message type {type_name!r} is not installed (expected pkg/msg/Type)") from None
 
 
 class RecorderNode(Node):
@@ -287,7 +279,7 @@ class RecorderNode(Node):
                 for data, _ in taken:
                     derive(data, log_ns)
 
-        self._subs[topic] = self._poller.subscribe(message_class(type_name), topic, write, qos, raw=True,
+        self._subs[topic] = self._poller.subscribe(message_class(type_name, ConfigError, "record"), topic, write, qos, raw=True,
                                                    batch=True)
 
     def _add_channel(self, topic):

@@ -52,6 +52,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from crane_twin.bag.encode import clock_template, joint_state_template
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE, parse_case
+from crane_twin.constants import LOCATIONS, STEP_NS
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import CraneTwinError
 from crane_twin.model.loads import LOADS_DECIMATION
@@ -68,7 +69,7 @@ from crane_twin.runtime.pipeline import STEP_RATE_HZ, TwinStream
 
 __all__ = ["SimulatorNode", "main", "imu_topic", "IMU_FRAME"]
 
-DT_NS = NS // STEP_RATE_HZ
+DT_NS = STEP_NS
 #: Check interval of the start-up / stall watchdog [s of wall time]; each
 #: wake-up of rclpy's executor costs ~0.5 ms of CPU, so not much more often.
 WATCHDOG_S = 0.05
@@ -79,7 +80,7 @@ def imu_topic(location: str) -> str:
 
 
 #: frame_id of each location's Imu messages (the sensor's frame).
-IMU_FRAME = {loc: f"crane/{loc}" for loc in ("seat_mount", "seat", "backrest", "feet")}
+IMU_FRAME = {loc: f"crane/{loc}" for loc in LOCATIONS}
 
 
 

@@ -32,8 +32,10 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from crane_twin.bag.decode import decode_joint_state
 from crane_twin.bag.encode import TF_MESSAGE
 from crane_twin.cases import CASE_NAMES, DEFAULT_CASE
+from crane_twin.errors import ConfigError
 from crane_twin.nodes.flow import Poller, cdr_stamp_ns, progress_topic
 from crane_twin.nodes.guard import declare_guard
+from crane_twin.nodes.msgtypes import message_class
 from crane_twin.nodes.params import ParameterSet, check_choice
 from crane_twin.nodes.qos import PROGRESS_QOS
 from crane_twin.nodes.recorder import (
@@ -43,7 +45,6 @@ from crane_twin.nodes.recorder import (
     LATCHED_TOPICS,
     LIVE_TF_TOPICS,
     RUN_TOPICS,
-    message_class,
 )
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.robot.frames import LOAD_TOPICS
@@ -105,7 +106,8 @@ class ViewerNode(Node):
                 self._streams.append((topic, type_name))
         self._streams_pending = bool(self.after_progress)
         if self._streams_pending:
-            self._poller.subscribe(message_class("builtin_interfaces/msg/Time"), progress_topic(self.after_progress),
+            time_type = message_class("builtin_interfaces/msg/Time", ConfigError, "view")
+            self._poller.subscribe(time_type, progress_topic(self.after_progress),
                                    self._on_progress, PROGRESS_QOS)
         else:
             self._serve_streams()
@@ -129,7 +131,7 @@ class ViewerNode(Node):
     def _serve_streams(self):
         for topic, type_name in self._streams:
             self._serve(topic, type_name)
-        self._poller.subscribe(message_class("rosgraph_msgs/msg/Clock"), "/clock", self._on_clock, VIEW_QOS)
+        self._poller.subscribe(message_class("rosgraph_msgs/msg/Clock", ConfigError, "view"), "/clock", self._on_clock, VIEW_QOS)
 
     def _on_progress(self, data, _info):
         if self._streams_pending and cdr_stamp_ns(data) > 0:
@@ -153,7 +155,8 @@ class ViewerNode(Node):
                     self._pending[0].append(stamp_ns)
                     self._pending[1].append(position[order])
 
-        self._poller.subscribe(message_class(type_name), topic, forward, LATCHED_SUB_QOS if latched else VIEW_QOS)
+        self._poller.subscribe(message_class(type_name, ConfigError, "view"), topic, forward,
+                               LATCHED_SUB_QOS if latched else VIEW_QOS)
 
     def _on_clock(self, data, _info):
         self.clock_ns = cdr_stamp_ns(data)
