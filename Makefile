@@ -25,9 +25,12 @@ $(STAMP): setup.py setup.cfg pyproject.toml package.xml $(wildcard crane_twin/mo
 run: $(STAMP)
 	$(BIN)/crane-twin run --case $(CASE) --out $(OUT)
 
-# Everything, on both cores (each pytest worker leases a ROS domain of its own).
+# Everything: on both cores (each pytest worker leases a ROS domain of its own), then
+# the few tests that assert wall-clock timing alone, so that the other worker's load
+# does not decide them.
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2
+	$(BIN)/python -m pytest -n 2 -m "not wallclock"
+	$(BIN)/python -m pytest -m wallclock
 
 # The edit loop: every test that starts no ROS and no child process (markers set by
 # test/_kinds.py from what each test does), on both cores, after the linter.

@@ -99,6 +99,7 @@ def _timing_error_ms(arrivals, rate=1.0):
     return float(np.mean(np.abs(deviation - deviation.mean())) * 1e3)
 
 
+@pytest.mark.wallclock  # asserts wall-clock timing: make test runs it after the parallel part, alone
 def test_replay_keeps_the_recorded_timing_and_clock(ros, tmp_path):
     times = _write_bag(tmp_path / "bag.mcap")
     listener = Listener()
@@ -133,6 +134,7 @@ def test_replay_keeps_the_recorded_timing_and_clock(ros, tmp_path):
     assert len(clock) == pytest.approx((times[-1] - times[0]) / 20e6 + 1, abs=2)
 
 
+@pytest.mark.wallclock  # asserts wall-clock timing: make test runs it after the parallel part, alone
 def test_rate_and_start_offset(ros, tmp_path):
     times = _write_bag(tmp_path / "bag.mcap", n=200)
     listener = Listener()

@@ -224,6 +224,7 @@ def test_bad_arguments_are_refused(tmp_path):
     assert result.returncode == 2 and "D1-F2-d20-F" in result.stderr
 
 
+@pytest.mark.wallclock  # asserts wall-clock timing: make test runs it after the parallel part, alone
 def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
     result = crane_twin_run(tmp_path, "--duration", "1.5", "--real-time")
     assert result.returncode == 0, result.stderr[-3000:]
@@ -237,6 +238,7 @@ def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
     assert stats["wall_s"] >= 1.5 - lag["block_ms"] / 1e3
 
 
+@pytest.mark.wallclock  # asserts wall-clock timing: make test runs it after the parallel part, alone
 @pytest.mark.skipif(shutil.which("setpriv") is None, reason="needs util-linux setpriv to drop CAP_SYS_NICE")
 def test_real_time_without_the_right_to_sched_fifo_warns_and_paces_anyway(tmp_path):
     """Where SCHED_FIFO is refused (no CAP_SYS_NICE, no rtprio limit) the simulator says so
