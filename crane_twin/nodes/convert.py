@@ -175,9 +175,9 @@ def wrench_template(frame_id: str) -> MessageTemplate:
 def publish_encoded(publisher, template: MessageTemplate, stamps_ns, values=None) -> int:
     """Serialize N messages with ``template`` and publish them in order (rclpy's raw publish); N.
 
-    The one call a new fixed-layout stream needs, e.g. a joint's loads at
-    the joint-state instants: ``publish_encoded(pub, wrench_template(frame),
-    block.joint_time_ns, wrench)`` with ``wrench`` of shape (k, 6).
+    The one call a new fixed-layout stream needs, e.g. a joint's loads:
+    ``publish_encoded(pub, wrench_template(frame), block.loads_time_ns, wrench)``
+    with ``wrench`` of shape (k, 6).
     """
     if len(stamps_ns) == 0:
         return 0

@@ -25,6 +25,7 @@ from crane_twin.report.render import (
     format_number,
     html_figures,
     to_json,
+    write_documents,
 )
 
 __all__ = ["render_fatigue_markdown", "render_fatigue_html", "write_fatigue", "summary_line", "bag_fatigue"]
@@ -106,11 +107,9 @@ def write_fatigue(directory, result, signals, title=None, with_plots=True):
     title = title or f"Fatigue: {Path((result.get('source') or {}).get('path', '')).name or 'loads'}"
     figures = write_plots(directory, result, signals) if with_plots else []
     paths = [directory / name for _caption, name in figures]
-    files = [directory / "fatigue.json", directory / "fatigue.md", directory / "fatigue.html"]
-    files[0].write_text(to_json(result), encoding="utf-8")
-    files[1].write_text(render_fatigue_markdown(result, title, figures), encoding="utf-8")
-    files[2].write_text(render_fatigue_html(result, title, figures, directory), encoding="utf-8")
-    return paths + files
+    return paths + write_documents(directory, "fatigue", to_json(result),
+                                   render_fatigue_markdown(result, title, figures),
+                                   render_fatigue_html(result, title, figures, directory))
 
 
 def summary_line(result, key_filter=None):

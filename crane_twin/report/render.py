@@ -350,14 +350,25 @@ def write_report(directory, report, title, plots=()):
     list of Path
         The three files written.
     """
+    return write_documents(directory, "report", to_json(report), render_markdown(report, title, plots),
+                           render_html(report, title, plots, directory))
+
+
+def write_documents(directory, stem: str, json_text: str, markdown: str, html_text: str):
+    """Write ``<stem>.json``, ``<stem>.md`` and ``<stem>.html`` (UTF-8) into ``directory`` (created).
+
+    Returns
+    -------
+    list of Path
+        The three files, in that order.
+    """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    paths = [directory / "report.json", directory / "report.md", directory / "report.html"]
-    paths[0].write_text(to_json(report), encoding="utf-8")
-    paths[1].write_text(render_markdown(report, title, plots), encoding="utf-8")
-    paths[2].write_text(render_html(report, title, plots, directory), encoding="utf-8")
+    paths = [directory / f"{stem}.{ext}" for ext in ("json", "md", "html")]
+    for path, text in zip(paths, (json_text, markdown, html_text)):
+        path.write_text(text, encoding="utf-8")
     return paths
 
 
 __all__ = ["AT_REST", "figure", "format_number", "headline", "index_table", "fatigue_table", "render_markdown",
-           "render_html", "html_figures", "to_json", "write_report"]
+           "render_html", "html_figures", "to_json", "write_documents", "write_report"]

@@ -28,7 +28,6 @@ __all__ = ["NODE_BLOCK_S", "node_report", "result_report", "simulated_report", "
 
 #: The comfort node's evaluation block (config/nodes.yaml comfort.block_s) [s].
 NODE_BLOCK_S = 0.01
-_NS = NS
 
 
 def node_report(acceleration, time_ns, report_at_s, *, sample_rate_hz=1000.0, standard="iso2631-1",
@@ -54,8 +53,8 @@ def node_report(acceleration, time_ns, report_at_s, *, sample_rate_hz=1000.0, st
     locations = list(acceleration)
     evaluator = ComfortEvaluator(sample_rate_hz, standard, locations)
     stamps = np.asarray(time_ns, dtype=np.int64)
-    report_ns = int(round(report_at_s * _NS))
-    chunk_ns = int(round(block_s * _NS))
+    report_ns = int(round(report_at_s * NS))
+    chunk_ns = int(round(block_s * NS))
     # The node's block ends: every multiple of block_s up to the report instant,
     # and the instant itself (its 0.1 s publications fall on the same grid).
     bounds = np.arange(chunk_ns, report_ns, chunk_ns, dtype=np.int64).tolist() + [report_ns]
