@@ -28,9 +28,6 @@ from crane_twin.setpoints import SetpointInterpolator
 
 __all__ = ["STEP_RATE_HZ", "StreamBlock", "TwinStream", "allowed_rates", "effort_columns"]
 
-if STEP_RATE_HZ * DT_NS != 1_000_000_000:  # pragma: no cover - guards a change of the model's step
-    raise ImportError(f"crane_twin.runtime.rates.STEP_RATE_HZ = {STEP_RATE_HZ} disagrees with DT_NS = {DT_NS} ns")
-
 #: Column of each drive among the 19 coordinates (the 6 base coordinates come first).
 effort_columns = tuple(6 + j for j in DRIVE_JOINT_INDEX)
 _EFFORT_COLUMNS = np.array(effort_columns)  # as an index array, built once

@@ -2,7 +2,7 @@
 
 Kept apart from :mod:`crane_twin.runtime.pipeline` so that nodes that only
 check rates (comfort, recorder) do not load the compiled model at start-up.
-:mod:`crane_twin.runtime.pipeline` checks that this agrees with the model's step.
+Both it and the model's step come from :mod:`crane_twin.constants`, so they agree by construction.
 """
 from crane_twin.constants import STEP_RATE_HZ
 
