@@ -26,7 +26,7 @@ run: $(STAMP)
 	$(BIN)/crane-twin run --case $(CASE) --out $(OUT)
 
 # Everything: on both cores (each pytest worker leases a ROS domain of its own), then
-# the few tests that assert wall-clock timing alone, so that the other worker's load
+# the few tests that depend on wall-clock timing alone, so that the other worker's load
 # does not decide them.
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -m "not wallclock"

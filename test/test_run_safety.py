@@ -129,6 +129,10 @@ def test_sigterm_at_random_moments_of_start_up_never_claims_an_unfinished_bag(tm
     print(seen)
 
 
+# Depends on DDS discovery delivering the other run's claim within the guard's 1.5 s hold:
+# under the other pytest worker's load it once did not (the refusal then came from the
+# second-publisher check instead), so it runs in make test's serial part.
+@pytest.mark.wallclock
 def test_two_runs_on_one_domain_give_one_clean_bag_and_one_refusal(tmp_path):
     """Both on the test session's ROS_DOMAIN_ID, started together: the younger run stops at once."""
     started = time.monotonic()
