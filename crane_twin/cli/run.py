@@ -1,15 +1,16 @@
 """run a case through the ROS 2 nodes and record MCAP
 
-``crane-twin run`` starts the four nodes as child processes (one
-interpreter each, so that the simulator, the recorder and the comfort node
-use both cores and none stalls the others' executors), waits for the cycle
-to end, stops everything cleanly (SIGINT, then a deadline, then SIGKILL)
-and leaves in DIR:
+``crane-twin run`` starts the four nodes in one child process (a
+component container, :mod:`crane_twin.nodes.container`: one interpreter to
+start, and Fast DDS delivers between the nodes of one process without
+sockets), waits for the cycle to end, stops it cleanly (SIGINT, then a
+deadline, then SIGKILL) and leaves in DIR:
 
 - ``run.mcap`` (+ rosbag2's ``metadata.yaml``): every topic of the run;
 - ``report.json``: the comfort report at t = 13 s (or the end of a shorter
   run), the schema ``crane-twin analyze`` writes, plus a ``run`` block;
-- ``logs/<node>.log``: each node's output.
+- ``logs/nodes.log``: the nodes' output; ``logs/run_params.yaml``: the
+  parameters the run set per node (after ``config/nodes.yaml`` and ``--params``).
 
 Nothing in DIR changes until the run is complete: the nodes write into a
 staging folder beside it, which replaces DIR whole at the end (a DIR holding
@@ -25,9 +26,8 @@ Domain: a ROS domain of its own is leased (as ``study`` does), unless
 controllers); two runs that meet on one domain stop the younger
 (:mod:`crane_twin.nodes.guard`).
 
-Children get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and (unless set)
-``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS``, so Fast DDS delivers
-samples from its own thread while the simulator integrates.
+The child gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and (unless set)
+``RMW_FASTRTPS_PUBLICATION_MODE`` (:func:`child_env` says which and why).
 """
 from __future__ import annotations
 
@@ -49,11 +49,10 @@ from crane_twin.share import share_file
 from crane_twin.stop import STOP_SIGNALS, StopSignals, die_with_parent, mark_reported, signal_label
 from crane_twin.study.domains import lease_domain, share_domain
 
-# The simulator first: it has the longest start-up (model, compiled kernel, equilibrium).
-NODES = ("simulator", "recorder", "comfort", "trajectory")
-#: Consumers started SCHED_BATCH with --real-time (see _batch_and_die_with_parent).
-REAL_TIME_BATCH_NODES = ("comfort", "recorder")
-#: Wall time [s] a node gets to exit after SIGINT before it is killed.
+# Built in this order, shut down in this order: the simulator (the source) first, the
+# recorder (which records the others) after the comfort node and the trajectory.
+NODES = ("simulator", "trajectory", "comfort", "recorder")
+#: Wall time [s] the nodes get to exit after SIGINT before they are killed.
 STOP_GRACE_S = 10.0
 #: ROS domain IDs a user may choose (rmw_fastrtps accepts 0-232).
 DOMAIN_ID_MIN, DOMAIN_ID_MAX = 0, 232
@@ -100,14 +99,18 @@ def nodes_config_path() -> Path:
     return share_file("config/nodes.yaml")
 
 
-def _ros_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, list):
-        return "[" + ",".join(_ros_value(v) for v in value) + "]"
-    if isinstance(value, str):
-        return value if value else "''"
-    return repr(value)
+def run_parameter_file(path: Path, overrides: dict) -> Path:
+    """Write ``{node: {parameter: value}}`` as a ROS 2 parameter file (``node: ros__parameters: ...``).
+
+    JSON is YAML's flow syntax, so each value keeps its type for rcl's
+    parser (``14.0`` a double, ``true`` a bool, ``"x"`` a string).
+    """
+    lines = []
+    for node, values in overrides.items():
+        lines += [f"{node}:", "  ros__parameters:"]
+        lines += [f"    {key}: {json.dumps(value)}" for key, value in values.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def node_overrides(args, out: Path) -> dict:
@@ -152,13 +155,12 @@ def child_env(logs: Path, real_time: bool = False) -> dict:
     """Environment of the nodes: localhost discovery, fast discovery and the
     Fast DDS publication mode (each unless the user set it).
 
-    Publication mode: asynchronous as fast as possible (publish returns at
-    once; a Fast DDS thread sends batches of a fast stream), synchronous in
-    real time, where messages come a few at a time every few milliseconds and
-    handing each burst to the sending thread costs 3x the CPU of sending it
-    in place (measured: ~120 against ~40 µs per Imu message, docs/ros.md).
-    Lock-step stays asynchronous: synchronous shortened the wait for each
-    answer but not the runs (benchmarks/bench_lockstep.py)."""
+    Publication mode: synchronous. The nodes share one process, where Fast
+    DDS hands a sample to the readers in the publishing call: 9 µs of CPU per
+    Imu message published and taken synchronously, 16 µs through the
+    asynchronous mode's sending thread (docs/ros.md, "One process"); in
+    real time, to a controller in another process, handing each burst to the
+    sending thread cost 3x the CPU of sending it in place."""
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if not (env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or env.get("FASTDDS_DEFAULT_PROFILES_FILE")):
@@ -166,23 +168,9 @@ def child_env(logs: Path, real_time: bool = False) -> dict:
         profile.write_text(FASTDDS_PROFILE)
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS" if real_time else "ASYNCHRONOUS")
+    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     env["PYTHONUNBUFFERED"] = "1"
     return env
-
-
-def _batch_and_die_with_parent():
-    """preexec_fn of a consumer in real time: :func:`_die_with_parent`, and SCHED_BATCH.
-
-    A batch process gets the same share of the CPU but does not preempt
-    others when it wakes, so the simulator's pacing thread is not kept
-    waiting behind a consumer's burst of intake (no privilege needed).
-    """
-    _die_with_parent()
-    try:
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-    except (AttributeError, OSError):  # not Linux: normal scheduling
-        pass
 
 
 def _die_with_parent():
@@ -192,17 +180,20 @@ def _die_with_parent():
 
 
 class Child:
-    """One node process with its log file."""
+    """The nodes' process with its log file.
 
-    def __init__(self, name, argv, env, log_path, batch=False, shown_log_path=None):
-        self.name = name
+    ``nodes``: the names of the nodes it holds, whose one-line errors
+    (``<node>: error: ...``) name the node that failed.
+    """
+
+    def __init__(self, nodes, argv, env, log_path, shown_log_path=None):
+        self.nodes = tuple(nodes)
         self.log_path = log_path
         #: Where the log will be when the user reads a message (the run's final folder).
         self.shown_log_path = shown_log_path or log_path
         self._log = open(log_path, "w")
         self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL,
-                                     preexec_fn=_batch_and_die_with_parent if batch else _die_with_parent)
+                                     stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
 
     @property
     def returncode(self):
@@ -215,14 +206,15 @@ class Child:
             return ""
         return "\n".join(text[-lines:])
 
-    def failure(self) -> str:
-        """Why the node exited early: its own one-line error (run_node's ``<name>: error: ...``) if it
-        printed one, else the last lines of its log."""
-        prefix = f"{self.name}: error: "
-        errors = [line for line in self.tail(lines=40).splitlines() if line.startswith(prefix)]
-        if errors:
-            return f"{errors[-1][len(prefix):]} (log: {self.shown_log_path})"
-        return f"last lines of {self.shown_log_path}:\n{self.tail()}"
+    def failure(self) -> tuple[str, str]:
+        """Why the process exited early: ``(node, text)``, the node's own one-line error (run_nodes'
+        ``<node>: error: ...``) if one printed it, else ``("nodes", the last lines of the log)``."""
+        for line in reversed(self.tail(lines=40).splitlines()):
+            for node in self.nodes:
+                prefix = f"{node}: error: "
+                if line.startswith(prefix):
+                    return node, f"{line[len(prefix):]} (log: {self.shown_log_path})"
+        return "nodes", f"last lines of {self.shown_log_path}:\n{self.tail()}"
 
     def interrupt(self):
         """SIGINT if still running (the node closes its files and exits)."""
@@ -348,35 +340,29 @@ def _run_nodes(args, staging, target, keep, ros, signals):
         from crane_twin.view.server import check_port
         check_port("127.0.0.1", args.view_port)  # a taken port: one line before any node starts
         names.append("viewer")
-    children = {}
+    guard = {"run_id": run_id, **({"settle_s": 0.0} if leased else {})}
+    params = run_parameter_file(staging / "logs" / "run_params.yaml",
+                                {name: {**overrides[name], **guard} for name in names})
+    argv = [sys.executable, "-m", "crane_twin.nodes.container", ",".join(names), "--ros-args",
+            "--params-file", str(base)]
+    for p in [*(p.resolve() for p in args.params), params]:
+        argv += ["--params-file", str(p)]
+    child = None
     wall0 = time.monotonic()
     try:
-        for name in names:
-            argv = [sys.executable, "-m", f"crane_twin.nodes.{name}", "--ros-args", "--params-file", str(base)]
-            for p in args.params:
-                argv += ["--params-file", str(p.resolve())]
-            guard = {"run_id": run_id, **({"settle_s": 0.0} if leased else {})}
-            for key, value in {**overrides[name], **guard}.items():
-                argv += ["-p", f"{key}:={_ros_value(value)}"]
-            with _spawning():
-                children[name] = Child(name, argv, env, staging / "logs" / f"{name}.log",
-                                       batch=args.real_time and name in REAL_TIME_BATCH_NODES,
-                                       shown_log_path=keep / "logs" / f"{name}.log")
+        with _spawning():
+            child = Child(names, argv, env, staging / "logs" / "nodes.log",
+                          shown_log_path=keep / "logs" / "nodes.log")
         mode = " in real time" if args.real_time else " in lock-step" if args.lockstep else ""
         print(f"crane-twin run: {args.case}, {args.duration:g} s{mode}, "
-              f"nodes {', '.join(names)}, ROS domain {domain} ({how}); writing beside {target}, moved "
-              f"into place when complete", file=sys.stderr, flush=True)
-        _wait(children, staging / "report.json", wall0 + timeout, timeout)
+              f"nodes {', '.join(names)} (one process), ROS domain {domain} ({how}); writing beside {target}, "
+              f"moved into place when complete", file=sys.stderr, flush=True)
+        _wait(child, staging / "report.json", wall0 + timeout, timeout)
     finally:
         signals.stopping = True  # from here on a signal cannot cut the stop short
         # Nodes without an end of their own (or all, on failure/interrupt): SIGINT, deadline, kill.
-        # All at once (each node shuts down in parallel), then one shared deadline.
-        order = [children[n] for n in ("simulator", "trajectory", "comfort", "recorder", "viewer") if n in children]
-        for child in order:
-            child.interrupt()
-        deadline = time.monotonic() + STOP_GRACE_S
-        for child in order:
-            child.stop(deadline)
+        if child is not None:
+            child.stop(time.monotonic() + STOP_GRACE_S)
     return time.monotonic() - wall0, names
 
 
@@ -431,20 +417,20 @@ def _read_json(path):
         return None
 
 
-def _wait(children, report_path, deadline, timeout):
-    """Until the simulator and the recorder finished and the report exists; RunError on a failure."""
+def _wait(child, report_path, deadline, timeout):
+    """Until the nodes' process ended with 0 and the report exists; RunError on a failure."""
     while True:
-        for name, child in children.items():
-            code = child.returncode
-            if code is not None and (code != 0 or name in ("comfort", "trajectory")):
-                raise RunError(f"node {name} exited with code {code} before the end of the run: {child.failure()}")
-        sim = children.get("simulator")
-        rec = children.get("recorder")
-        if (sim.returncode == 0 and (rec is None or rec.returncode == 0) and report_path.is_file()):
-            return
+        code = child.returncode
+        if code is not None:
+            if code == 0 and report_path.is_file():
+                return
+            node, why = child.failure()
+            if code == 0:
+                raise RunError(f"the nodes exited before the end of the run, without a report: {why}")
+            raise RunError(f"node {node} exited with code {code} before the end of the run: {why}")
         if time.monotonic() > deadline:
             raise RunError(f"the run did not finish within {timeout:g} s of wall time (--timeout); "
-                           f"simulator log:\n{sim.tail()}")
+                           f"last lines of the log:\n{child.tail()}")
         time.sleep(0.05)
 
 

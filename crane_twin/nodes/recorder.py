@@ -89,6 +89,8 @@ LATCHED_TOPICS = ("/crane/drive_setpoints", "/crane/comfort/report", "/robot_des
 JOINT_STATES = "/crane/joint_states"
 DERIVE_TF = ("auto", "on", "off")
 LOG_TIMES = ("clock", "node")
+#: Period of the look for new publishers and topics [s of wall time].
+DISCOVER_S = 0.5
 CLOCK = "/clock"
 #: Streams whose header stamps measure the recorder's progress.
 PROGRESS_TOPICS = ["/clock", "/crane/joint_states", *[f"/crane/{loc}/imu" for loc in _LOCS],
@@ -202,11 +204,18 @@ class RecorderNode(Node):
             if topic in RUN_TOPICS:
                 self._subscribe(topic, RUN_TOPICS[topic])
         self.progress = ProgressPublisher(self)
-        self._poller.every_pass.append(self.progress.flush)
-        self._announced = False  # progress 0, once the domain guard has settled (_discover)
-        self.create_timer(0.5 if self.discover else 0.1, self._locked(self._discover), clock=self._wall)
+        # Every pass of the poller (which runs once the domain guard has settled):
+        # progress 0 the first time, held-back progress, and the end (linger_s after
+        # the last stamp), which needs no message to arrive.
+        self._announced = False
+        self._poller.every_pass += [self._announce, self.progress.flush, self._check_done]
+        # Rare: topics whose publishers appear late; every executor wake-up costs
+        # ~0.5 ms of CPU per node of the process.
+        self.create_timer(DISCOVER_S, self._locked(self._discover), clock=self._wall)
         self.create_timer(1.0, self._locked(self.bag.flush), clock=self._wall)
         self.finished = False
+        #: It finishes by itself (end_time_s): a container of several nodes waits for it.
+        self.has_end = self.end_time_s > 0
         self._done_at = None
         self.exit_code = 0
         self._poller.start()
@@ -224,9 +233,6 @@ class RecorderNode(Node):
         """Subscribe to listed topics of unknown type (and any topic, with discover) once the graph shows
         them; declare a channel as soon as its publishers are known, before their messages flow (the
         schema look-up takes a few ms per type, which would otherwise stall the first messages)."""
-        if not self._announced and self.guard.ready:
-            self.progress.publish(0)
-            self._announced = True
         for topic in self._subs:
             if topic not in self._seen and self.count_publishers(topic) > 0:
                 self._add_channel(topic)
@@ -306,11 +312,16 @@ class RecorderNode(Node):
                 values.append(0)
         return min(values) if values else 0
 
+    def _announce(self):
+        if not self._announced:
+            self.progress.publish(0)
+            self._announced = True
+
     def _acknowledge(self):
         if self._tf is not None:
             self._tf.flush()  # before the progress: what is acknowledged is in the bag, /tf included
         self.progress.publish(self._progress_ns())
-        self._check_done()
+        self._announced = True  # (progress 0 after this would step back)
 
     def _check_done(self):
         if self.end_time_s <= 0 or self.finished:

@@ -1,4 +1,4 @@
-"""The common ``main`` of the twin's nodes (ros2/demos' talker_qos shape).
+"""The common ``main`` of the twin's nodes (ros2/demos' talker_qos shape), one node or several.
 
 ``rclpy.init``; spin until the node says it is finished or the context is
 shut down (SIGINT/SIGTERM); ``except (KeyboardInterrupt,
@@ -17,11 +17,17 @@ import threading
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import (
+    ConditionReachedException,
+    ExternalShutdownException,
+    ShutdownException,
+    SingleThreadedExecutor,
+    TimeoutException,
+)
 
 from crane_twin.errors import ConfigError, CraneTwinError
 
-__all__ = ["run_node", "reject_undeclared_parameters", "EXIT_USER_ERROR"]
+__all__ = ["run_node", "run_nodes", "NodeFailure", "reject_undeclared_parameters", "EXIT_USER_ERROR"]
 
 EXIT_USER_ERROR = 2
 
@@ -52,30 +58,103 @@ def run_node(factory, name, args=None) -> int:
 
     The node may define ``finished`` (bool, stop spinning when true),
     ``exit_code`` (int) and ``shutdown()`` (clean-up before destruction, also
-    after SIGINT).
+    after SIGINT). One node of :func:`run_nodes`.
+    """
+    return run_nodes({name: factory}, name, args)
+
+
+class NodeFailure(Exception):
+    """A callback of node ``name`` raised ``error`` (the executor does not say whose callback it ran)."""
+
+    def __init__(self, name, error):
+        super().__init__(name, error)
+        self.name, self.error = name, error
+
+
+def _spin_once(executor, timeout_sec):
+    """``executor.spin_once`` that names the node whose callback failed (:class:`NodeFailure`)."""
+    try:
+        handler, _entity, node = executor.wait_for_ready_callbacks(timeout_sec=timeout_sec)
+    except (TimeoutException, ShutdownException, ConditionReachedException):
+        return
+    handler()
+    error = handler.exception()
+    if error is not None:
+        raise NodeFailure(node.get_name(), error)
+    handler.result()
+
+
+def _running(nodes) -> bool:
+    """Spin on? Until a node failed, or every node with an end of its own (``has_end``) finished, or,
+    where none has one, until a node finished (without an end, a node finishes only on failure)."""
+    if any(getattr(n, "finished", False) and getattr(n, "exit_code", 0) for n in nodes):
+        return False
+    ending = [n for n in nodes if getattr(n, "has_end", False)]
+    if ending:
+        return not all(getattr(n, "finished", False) for n in ending)
+    return not any(getattr(n, "finished", False) for n in nodes)
+
+
+def run_nodes(factories, label, args=None) -> int:
+    """Several nodes in one process and one executor (a component container); return the exit code.
+
+    Why one process (``crane-twin run``): every interpreter costs ~1 CPU-s
+    to start (rclpy, numpy, the node's libraries), and Fast DDS delivers
+    between the participants of one process without sockets or a receive
+    thread: publishing and taking a message cost 9 µs of CPU, against 50 µs
+    between two processes (docs/ros.md, "One process").
+
+    Parameters
+    ----------
+    factories : dict
+        ``{node name: factory}``, in the order the nodes are built; each
+        node may define ``finished``, ``exit_code``, ``has_end`` (it finishes
+        by itself, e.g. at the end of the run) and ``shutdown()``.
+    label : str
+        Name of the process in its exit line.
+    args : list of str, optional
+        Command line for ``rclpy.init`` (``--ros-args``: parameter files
+        whose per-node sections apply to each node by its name).
+
+    Returns
+    -------
+    int
+        0; 2 (:data:`EXIT_USER_ERROR`) when a node reported a user error.
+        The nodes run until :func:`_running` says stop or a signal shuts the
+        context down; then each node's ``shutdown()`` runs, in the order
+        built, and the nodes are destroyed.
     """
     wall0 = time.monotonic()
     rclpy.init(args=args)
-    node = None
+    nodes = {}
+    name = next(iter(factories))
     code = 0
     try:
-        # The executor before the node: built after it, a SIGTERM landing in
+        # The executor before the nodes: built after them, a SIGTERM landing in
         # between (rclpy shuts the context down) made its constructor fail
         # half-way, and its __del__ printed a traceback beside a clean stop.
         executor = SingleThreadedExecutor()
-        node = factory()
+        for name, factory in factories.items():
+            nodes[name] = factory()
+            executor.add_node(nodes[name])
         # What start-up allocated (imports, the model, the filters) lives as
-        # long as the node; frozen out of the collector, it is not scanned
+        # long as the nodes; frozen out of the collector, it is not scanned
         # again by every full collection (tens of ms that stop all threads).
         gc.collect()
         gc.freeze()
-        executor.add_node(node)
-        while rclpy.ok() and not getattr(node, "finished", False):
-            executor.spin_once(timeout_sec=0.2)
-        code = int(getattr(node, "exit_code", 0))
+        while rclpy.ok() and _running(nodes.values()):
+            try:
+                _spin_once(executor, 0.2)
+            except NodeFailure as failure:
+                name = failure.name
+                raise failure.error from None
+        failed = [n for n, node in nodes.items() if getattr(node, "finished", False) and getattr(node, "exit_code", 0)]
+        codes = [int(getattr(node, "exit_code", 0)) for node in nodes.values()]
+        code = max(codes, key=abs) if codes else 0
+        name = failed[0] if failed else name
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
-        if node is None:
+        if len(nodes) < len(factories):
             print(f"{name}: stopped by a signal while starting", file=sys.stderr, flush=True)
     except CraneTwinError as error:
         print(f"{name}: error: {error}", file=sys.stderr, flush=True)
@@ -83,7 +162,7 @@ def run_node(factory, name, args=None) -> int:
     except Exception as error:
         if rclpy.ok():
             raise  # a bug: keep its traceback
-        # SIGINT/SIGTERM shut the context down while the node was being built
+        # SIGINT/SIGTERM shut the context down while a node was being built
         # or between two calls into rcl: rcl then refuses with RCLError
         # ("context is not valid"). That is a stop, not a fault; the node's
         # own clean-up (the recorder's bag) ran in its constructor or runs below.
@@ -98,20 +177,22 @@ def run_node(factory, name, args=None) -> int:
         # half-written file. SIGTERM and SIGKILL still end a stuck clean-up.
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if node is not None:
+        # Built order: the simulator (the source) stops first, the recorder
+        # (which records everyone) after the others.
+        for node_name, node in nodes.items():
             try:
                 shutdown = getattr(node, "shutdown", None)
                 if shutdown is not None:
                     shutdown()
             except CraneTwinError as error:
-                print(f"{name}: error: {error}", file=sys.stderr, flush=True)
+                print(f"{node_name}: error: {error}", file=sys.stderr, flush=True)
                 code = code or EXIT_USER_ERROR
-            finally:
-                node.destroy_node()
+        for node in nodes.values():
+            node.destroy_node()
         rclpy.try_shutdown()
-    if node is not None:
+    if nodes:
         use = resource.getrusage(resource.RUSAGE_SELF)
         # One line for `crane-twin run`'s logs: where the machine's time went.
-        print(f"[{name}] exit {code}: {time.monotonic() - wall0:.2f} s wall, {use.ru_utime:.2f} s user + "
+        print(f"[{label}] exit {code}: {time.monotonic() - wall0:.2f} s wall, {use.ru_utime:.2f} s user + "
               f"{use.ru_stime:.2f} s system CPU (all threads)", file=sys.stderr, flush=True)
     return code

@@ -56,7 +56,14 @@ from crane_twin.constants import LOCATIONS, STEP_NS
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import CraneTwinError
 from crane_twin.model.loads import LOADS_DECIMATION
-from crane_twin.nodes.convert import NS, imu_template, publish_encoded, trajectory_knots, wrench_template
+from crane_twin.nodes.convert import (
+    NS,
+    imu_template,
+    publish_encoded,
+    publish_serialized,
+    trajectory_knots,
+    wrench_template,
+)
 from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
@@ -70,9 +77,12 @@ from crane_twin.runtime.pipeline import STEP_RATE_HZ, TwinStream
 __all__ = ["SimulatorNode", "main", "imu_topic", "IMU_FRAME"]
 
 DT_NS = STEP_NS
-#: Check interval of the start-up / stall watchdog [s of wall time]; each
-#: wake-up of rclpy's executor costs ~0.5 ms of CPU, so not much more often.
+#: Check interval of the start-up watchdog [s of wall time]; each wake-up of
+#: rclpy's executor costs ~0.5 ms of CPU per node it holds, so not much more often.
 WATCHDOG_S = 0.05
+#: ... and of the stall watchdog once integrating: the stall timeout is seconds,
+#: and the stepping thread's errors wake the executor by themselves (NodeThread).
+RUNNING_WATCHDOG_S = 0.5
 
 
 def imu_topic(location: str) -> str:
@@ -220,6 +230,8 @@ class SimulatorNode(Node):
         self.state = "waiting"
         self.have_setpoints = False
         self.finished = False
+        #: It finishes by itself (at duration_s): a container of several nodes waits for it.
+        self.has_end = self.end_ns is not None
         self.exit_code = 0
         self._t_created = time.monotonic()
         self._t_blocked = None
@@ -299,6 +311,7 @@ class SimulatorNode(Node):
 
     def _start(self):
         self.state = "running"
+        self._watchdog.timer_period_ns = int(RUNNING_WATCHDOG_S * NS)
         self.get_logger().info("consumers matched, integrating")
         # The first block carries one-time costs (first calls into the compiled
         # kernel and the filters, the consumers' first messages); the wall
@@ -410,13 +423,10 @@ class SimulatorNode(Node):
         Serialized a stream at a time from the block's arrays; published in
         the order the messages had when each was built on its own.
         """
-        imu = [(pub, self._imu_templates[loc].encode(b.accel_time_ns, np.hstack(
-                    [b.orientation[loc], b.angular_velocity[loc], b.acceleration[loc]])))
-               for loc, pub in self._imu]
-        for i in range(len(b.accel_time_ns)):
-            for pub, data in imu:
-                pub.publish(data[i])
-        self.published["imu"] += len(b.accel_time_ns)
+        imu = [self._imu_templates[loc].encode(b.accel_time_ns, np.hstack(
+                   [b.orientation[loc], b.angular_velocity[loc], b.acceleration[loc]]))
+               for loc, _ in self._imu]
+        self.published["imu"] += publish_serialized([pub for _, pub in self._imu], imu)
         self.published["joint_states"] += publish_encoded(self._joint_pub, self._joint_template, b.joint_time_ns,
                                                           np.hstack([b.q, b.qd, b.effort]))
         for j, (pub, template) in enumerate(self._loads):
