@@ -7,6 +7,7 @@ through a JointTrajectory message bit for bit.
 """
 from __future__ import annotations
 
+import contextlib
 import struct
 
 import numpy as np
@@ -21,7 +22,7 @@ NS = 1_000_000_000
 
 __all__ = [
     "NS", "time_msg", "time_ns", "duration_msg", "duration_ns", "trajectory_msg", "trajectory_knots",
-    "imu_covariance", "imu_template", "wrench_template", "publish_encoded", "ImuFiller", "joint_state_msg",
+    "imu_covariance", "imu_template", "wrench_template", "publish_encoded", "publish_serialized", "ImuFiller", "joint_state_msg",
     "comfort_level", "diagnostic_status",
     "VECTOR_OFFSET", "cdr_stamped_vector", "cdr_frame_id",
 ]
@@ -181,10 +182,32 @@ def publish_encoded(publisher, template: MessageTemplate, stamps_ns, values=None
     """
     if len(stamps_ns) == 0:
         return 0
-    data = template.encode(stamps_ns, values)
-    for message in data:
-        publisher.publish(message)
-    return len(data)
+    return publish_serialized([publisher], [template.encode(stamps_ns, values)])
+
+
+def publish_serialized(publishers, streams) -> int:
+    """Publish serialized messages, sample by sample across the streams (message i of every
+    stream, then i + 1); the number of samples.
+
+    What ``Publisher.publish(bytes)`` does per message (enter the handle,
+    ``publish_raw``), with each handle entered once per call: 1.6 against 3.2
+    µs of CPU per message here.
+
+    Parameters
+    ----------
+    publishers : sequence of rclpy.publisher.Publisher
+    streams : sequence of list of bytes
+        Per publisher its messages (CDR), all of one length.
+    """
+    handles = [p.handle for p in publishers]
+    with contextlib.ExitStack() as entered:
+        for h in handles:
+            entered.enter_context(h)
+        publish = [h.publish_raw for h in handles]
+        for sample in zip(*streams):
+            for send, message in zip(publish, sample):
+                send(message)
+    return len(streams[0]) if streams else 0
 
 
 class ImuFiller:

@@ -54,8 +54,9 @@ CLAIM_TOPIC = "/crane/_run"
 SETTLE_S = 1.5
 #: How long a second publisher on an owned topic may stay unexplained [s of wall time].
 GRACE_S = 2.0
-#: Check period of the owned topics [s of wall time] (each executor wake-up costs ~0.5 ms).
-CHECK_S = 0.5
+#: Check period of the owned topics [s of wall time] (each executor wake-up costs ~0.5 ms
+#: per node the process holds; GRACE_S is two periods).
+CHECK_S = 1.0
 
 
 class DomainConflict(CraneTwinError):
