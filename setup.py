@@ -76,7 +76,7 @@ setup(
     packages=find_packages(exclude=["test", "test.*"]),
     ext_modules=[CORE_EXTENSION],
     cmdclass={"build_ext": BuildCore},
-    package_data={PACKAGE: ["py.typed", "model/antialias_designs.json"]},
+    package_data={PACKAGE: ["py.typed", "model/antialias_designs.json", "comfort/weighting_designs.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

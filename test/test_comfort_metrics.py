@@ -194,13 +194,18 @@ def test_gravity_offset_gives_no_start_transient():
     assert r["locations"]["seat"]["z"]["rms"] < 1e-9
 
 
-def test_public_sosfilt_fallback_gives_the_same_figures(monkeypatch):
-    """The evaluator calls scipy's compiled SOS kernel directly; without it, sosfilt."""
-    from crane_twin.comfort import evaluator as E
+def test_scipys_public_sosfilt_gives_the_same_figures(monkeypatch):
+    """The evaluator filters through the compiled core's SOS kernel; with scipy's sosfilt, the same report."""
+    from crane_twin.comfort import filters
+
+    def scipy_sosfilt(sos, x, zi):
+        y, zf = signal.sosfilt(sos, x, axis=-1, zi=np.moveaxis(zi, 0, 1))
+        return y, np.moveaxis(zf, 1, 0)
+
     rng = np.random.default_rng(21)
     sig = {loc: crane_like(rng, 2500) for loc in LOCATIONS}
     fast = evaluate(sig, FS)
-    monkeypatch.setattr(E, "_sos_kernel", None)
+    monkeypatch.setattr(filters, "sosfilt", scipy_sosfilt)
     assert_reports_equal(fast, evaluate(sig, FS), rel=1e-12)
 
 

@@ -9,25 +9,14 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-from scipy import signal
 
-from crane_twin.comfort import combine
+from crane_twin.comfort import combine, filters
 from crane_twin.comfort import weighting as _w
 from crane_twin.comfort.guidance import comfort_scale, health_guidance
 from crane_twin.comfort.metrics import MetricState
 from crane_twin.comfort.presets import AXES, LOCATIONS, SV_LOCATIONS, resolve_presets
 from crane_twin.comfort.timebase import check_number, check_samples
 from crane_twin.errors import SignalError
-
-try:
-    # scipy's own compiled SOS kernel, as sosfilt calls it after its argument
-    # handling (in place on C-ordered x (m, n) and zi (m, n_sections, 2)).
-    # sosfilt's wrapper costs ~80 us per call, which dominates 10-sample
-    # blocks; calling the kernel directly keeps the streaming node cheap.
-    # Private API: if it moves, the public sosfilt is used instead.
-    from scipy.signal._sosfilt import _sosfilt as _sos_kernel
-except ImportError:  # pragma: no cover - depends on the scipy version
-    _sos_kernel = None
 
 SCHEMA = "crane_twin.comfort/1"
 #: Block length used by :func:`evaluate` [samples]: large enough to amortise
@@ -133,7 +122,7 @@ class ComfortEvaluator:
             chans = [c for c, (_, _, cw, _) in enumerate(self._chan) if cw == w]
             self._zi[w] = np.zeros((len(chans), self._design[w].sos.shape[0], 2))
             col_of.update({c: i for i, c in enumerate(chans)})
-        self._zi_unit = {w: signal.sosfilt_zi(d.sos) for w, d in self._design.items()}
+        self._zi_unit = {w: d.zi for w, d in self._design.items()}
         # Columns whose start state start_running() set (the rest start from their first sample).
         self._primed_cols = {w: np.zeros(z.shape[0], dtype=bool) for w, z in self._zi.items()}
         #: Per location, the seconds of record start_running() modelled the past on (absent: at rest).
@@ -170,16 +159,7 @@ class ComfortEvaluator:
             if fresh:
                 start = x[pos, 0][:, None, None] * self._zi_unit[w][None]
                 zi[cols] = np.where(self._primed_cols[w][cols][:, None, None], zi[cols], start)
-            sos = self._design[w].sos
-            xs = x[pos]                          # fancy index: a fresh C-ordered copy
-            zs = zi[cols]
-            if _sos_kernel is not None:
-                _sos_kernel(sos, xs, zs)
-            else:  # pragma: no cover
-                xs, zf = signal.sosfilt(sos, xs, axis=-1, zi=np.moveaxis(zs, 0, 1))
-                zs = np.moveaxis(zf, 1, 0)
-            y[pos] = xs
-            zi[cols] = zs
+            y[pos], zi[cols] = filters.sosfilt(self._design[w].sos, x[pos], zi[cols])
         return y
 
     def start_running(self, samples_by_location: dict) -> dict:
@@ -198,6 +178,8 @@ class ComfortEvaluator:
         dict
             ``{location: seconds of the record the virtual past was modelled on}``.
         """
+        # Here, not at the top: warmstart imports scipy.signal (~1 s of a fresh process), which only
+        # records that begin mid-vibration (foreign ones) need; our runs and the comfort node do not.
         from crane_twin.comfort.warmstart import running_states
 
         for loc, samples in samples_by_location.items():

@@ -29,7 +29,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
+
+from crane_twin.comfort import filters
 
 
 class MetricState:
@@ -73,11 +74,11 @@ class MetricState:
         self._prev_suf = np.zeros((c, self.window + 1))
         self.run_lin = np.zeros(c)
         self.mtvv_lin = np.zeros(c)
-        # Exponential running RMS (first-order filter on y^2).
+        # Exponential running RMS (first-order filter on y^2, lfilter's [1 - beta], [1, -beta]),
+        # run as one second-order section by the weighting filters' kernel.
         beta = math.exp(-1.0 / (self.tau_s * self.fs))
-        self._exp_b = np.array([1.0 - beta])
-        self._exp_a = np.array([1.0, -beta])
-        self._exp_z = np.zeros((c, 1))
+        self._exp_sos = filters.first_order_section(1.0 - beta, beta)
+        self._exp_z = np.zeros((c, 1, 2))
         self.run_exp = np.zeros(c)
         self.mtvv_exp = np.zeros(c)
 
@@ -110,8 +111,7 @@ class MetricState:
         y2 = y * y
         self._moments(y, y2, idx, n0)
         win = self._linear_windows(y2, idx, n0)
-        e, self._exp_z[idx] = signal.lfilter(self._exp_b, self._exp_a, y2, axis=1,
-                                             zi=self._exp_z[idx])
+        e, self._exp_z[idx] = filters.sosfilt(self._exp_sos, y2, self._exp_z[idx])
         # sqrt is monotonic: take maxima of the mean squares, root once.
         self.run_lin[idx] = np.sqrt(win[:, -1] / self.window)
         self.run_exp[idx] = np.sqrt(e[:, -1])

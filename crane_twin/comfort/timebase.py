@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from crane_twin.errors import SignalError
 
@@ -184,6 +183,9 @@ def regularize(times_s, values, sample_rate_hz: float | None = None, *,
         notes.append(f"warning: irregular time stamps (largest interval deviation "
                      f"{jitter:.1%} of 1/{fs:g} Hz); resampled to {fs:g} Hz by cubic-spline "
                      f"interpolation")
+    # scipy.interpolate costs ~0.5 s of a fresh process: imported only for a record that needs it.
+    from scipy.interpolate import CubicSpline
+
     m = int(np.floor((t[-1] - t[0]) * fs + 1e-9)) + 1
     grid = t[0] + np.arange(m) * step
     # A cubic spline keeps the in-band amplitude far better than linear

@@ -34,7 +34,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
+from scipy import signal  # ~1 s of a fresh process: only records that begin mid-vibration come here
+
+from crane_twin.comfort import filters
 
 __all__ = ["AR_ORDER", "SETTLE_DECAYS", "burg", "fit_length", "past_of", "running_states"]
 
@@ -114,7 +116,7 @@ def running_states(sos: np.ndarray, head: np.ndarray) -> tuple[np.ndarray, int]:
     Returns
     -------
     zi : ndarray (channels, n_sections, 2)
-        States to start :func:`scipy.signal.sosfilt`-form filtering from.
+        States to start :func:`crane_twin.comfort.filters.sosfilt` from.
     n_fit : int
         Samples of the record the model of its past used.
     """
@@ -122,8 +124,6 @@ def running_states(sos: np.ndarray, head: np.ndarray) -> tuple[np.ndarray, int]:
     length = fit_length(sos)
     n = min(head.shape[0], length)
     unit = signal.sosfilt_zi(sos)                                    # (n_sections, 2)
-    zi = np.empty((head.shape[1], *unit.shape))
-    for c in range(head.shape[1]):
-        past = past_of(head[:n, c], length)
-        _, zi[c] = signal.sosfilt(sos, past, zi=past[0] * unit)
+    pasts = np.array([past_of(head[:n, c], length) for c in range(head.shape[1])])  # (channels, length)
+    _, zi = filters.sosfilt(sos, pasts, pasts[:, 0, None, None] * unit[None])
     return zi, n

@@ -27,15 +27,26 @@ minimisation of the largest in-band error (it lands near 1.3 f2 at 1 kHz),
 which gives 0.4 % at 1 kHz.  :func:`design` measures the realised error
 against the analog response over the weighting's nominal band and refuses
 rates where it exceeds :data:`REFUSE_ERROR`.
+
+That design imports scipy.signal and scipy.optimize, ~1.0 s of a fresh
+process (``python -X importtime``, this 2-core AMD host), and takes ~0.1 s
+a weighting. The designs at the rate the twin itself uses (1 kHz: the
+acceleration streams of ``crane-twin simulate`` and ``run``, the comfort
+node's ``sample_rate_hz``, the rate ``analyze`` finds in our bags) ship
+with the package (``weighting_designs.json``, written by
+:func:`write_shipped_designs`; test/test_comfort_filters.py checks that they
+are scipy's), so simulate's report.json and the comfort node never import
+scipy. Other rates (foreign records) are designed by scipy when asked for.
 """
 from __future__ import annotations
 
 import functools
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
-from scipy import optimize, signal
 
 from crane_twin.errors import SignalError
 
@@ -47,6 +58,9 @@ REFUSE_ERROR = 0.10
 
 _INF = math.inf
 _Q_BUTTER = 1.0 / math.sqrt(2.0)
+#: The designs shipped with the package, and the rates [Hz] they are for.
+SHIPPED = Path(__file__).with_name("weighting_designs.json")
+SHIPPED_RATES_HZ = (1000.0,)
 
 
 @dataclass(frozen=True)
@@ -161,12 +175,17 @@ class DigitalWeighting:
     Attributes
     ----------
     sos : ndarray (n_sections, 6)
-        Second-order sections for :func:`scipy.signal.sosfilt`.
+        Second-order sections (scipy.signal's layout, ``a0 = 1``), run by
+        :func:`crane_twin.comfort.filters.sosfilt`.
     max_error : float
         Largest relative magnitude error against the analog response over
         ``band_hz`` [-].
     lowpass_warp_hz : float
         Frequency at which the band-limiting low pass was pre-warped [Hz].
+    zi : ndarray (n_sections, 2)
+        The sections' delay states in steady state for a constant input of 1
+        (:func:`scipy.signal.sosfilt_zi`); times a first sample, the filter
+        starts as if that value had always been its input.
     """
 
     name: str
@@ -175,6 +194,7 @@ class DigitalWeighting:
     max_error: float
     band_hz: tuple[float, float]
     lowpass_warp_hz: float
+    zi: np.ndarray
 
     @property
     def within_bound(self) -> bool:
@@ -183,6 +203,8 @@ class DigitalWeighting:
 
 
 def _sections_sos(name: str, fs: float, lowpass_warp_hz: float | None = None) -> np.ndarray:
+    from scipy import signal  # ~1 s: only to design a rate the package does not ship
+
     rows = []
     for i, (b, a, f_char) in enumerate(analog_sections(name)):
         if i == 1 and lowpass_warp_hz is not None:   # section 1 is the band-limiting low pass
@@ -203,15 +225,79 @@ def realisation_error(name: str, sos: np.ndarray, fs: float, n: int = 512) -> fl
 
     Evaluated on ``n`` log-spaced frequencies across the weighting's band [-].
     """
+    from scipy import signal  # ~1 s: only to design a rate the package does not ship
+
     lo, hi = parameters(name).band_hz
     f = np.geomspace(lo, hi, n)
     _, hd = signal.sosfreqz(sos, worN=f, fs=fs)
     return float(np.max(np.abs(np.abs(hd) / np.abs(analog_response(name, f)) - 1.0)))
 
 
+def _scipy_design(name: str, fs: float) -> DigitalWeighting:
+    """Weighting ``name`` realised at ``fs`` [Hz] by scipy now (the rate already checked)."""
+    from scipy import optimize, signal  # ~1 s: only to design a rate the package does not ship
+
+    p = parameters(name)
+    # Pre-warp the low pass where the largest in-band error is smallest,
+    # searched from half to twice its corner (and below Nyquist).
+    lo_w, hi_w = 0.5 * p.f2, min(2.0 * p.f2, 0.45 * fs)
+    best = optimize.minimize_scalar(
+        lambda fw: realisation_error(name, _sections_sos(name, fs, fw), fs, n=160),
+        bounds=(lo_w, hi_w), method="bounded", options={"xatol": 1e-3 * p.f2})
+    warp = float(best.x) if best.fun < realisation_error(name, _sections_sos(name, fs), fs, 160) \
+        else p.f2
+    sos = _sections_sos(name, fs, warp)
+    return DigitalWeighting(name, fs, sos, realisation_error(name, sos, fs), p.band_hz, warp,
+                            signal.sosfilt_zi(sos))
+
+
+def _shipped(name: str, fs: float) -> DigitalWeighting | None:
+    """Weighting ``name`` at ``fs`` from :data:`SHIPPED`, or None (another rate, changed parameters, no file)."""
+    try:
+        entry = _shipped_file()["designs"][repr(fs)][name]
+        if entry["parameters"] != repr(parameters(name)):
+            return None  # the table changed since the file was written: design anew
+        sos, zi = np.array(entry["sos"], dtype=float), np.array(entry["zi"], dtype=float)
+        if sos.ndim != 2 or sos.shape[1] != 6 or zi.shape != (sos.shape[0], 2):
+            return None
+        return DigitalWeighting(name, fs, sos, float(entry["max_error"]), parameters(name).band_hz,
+                                float(entry["lowpass_warp_hz"]), zi)
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped_file() -> dict:
+    try:
+        return json.loads(SHIPPED.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def write_shipped_designs(path=SHIPPED, rates_hz=SHIPPED_RATES_HZ):
+    """Write scipy's designs of every weighting at ``rates_hz`` as :data:`SHIPPED` reads them.
+
+    Floats are written as their exact repr, so the file holds scipy's
+    numbers (sections, steady state, error, warp) bit for bit. Run it after a change of :data:`WEIGHTINGS` or of
+    the design (test/test_comfort_filters.py says when).
+    """
+    designs = {}
+    for fs in rates_hz:
+        designs[repr(float(fs))] = {
+            name: {"parameters": repr(parameters(name)), "sos": d.sos.tolist(), "zi": d.zi.tolist(),
+                   "max_error": d.max_error, "lowpass_warp_hz": d.lowpass_warp_hz}
+            for name in WEIGHTING_NAMES for d in [_scipy_design(name, float(fs))]}
+    text = json.dumps({"schema": "crane_twin.weighting_designs/1", "designs": designs}, indent=1)
+    Path(path).write_text(text + "\n")  # a developer's step on a file git keeps: no staging needed
+    _shipped_file.cache_clear()
+
+
 @functools.lru_cache(maxsize=128)
 def design(name: str, sample_rate_hz: float) -> DigitalWeighting:
     """Realise weighting ``name`` at ``sample_rate_hz`` [Hz].
+
+    The shipped design where there is one (:data:`SHIPPED_RATES_HZ`),
+    otherwise scipy's (imported then).
 
     Raises
     ------
@@ -233,23 +319,14 @@ def design(name: str, sample_rate_hz: float) -> DigitalWeighting:
             f"and its band limit is {p.f2:g} Hz, so the rate must exceed {2 * max(hi, p.f2):g} Hz "
             f"(1000 Hz or more keeps the error within {ERROR_BOUND:.0%})"
         )
-    # Pre-warp the low pass where the largest in-band error is smallest,
-    # searched from half to twice its corner (and below Nyquist).
-    lo_w, hi_w = 0.5 * p.f2, min(2.0 * p.f2, 0.45 * fs)
-    best = optimize.minimize_scalar(
-        lambda fw: realisation_error(name, _sections_sos(name, fs, fw), fs, n=160),
-        bounds=(lo_w, hi_w), method="bounded", options={"xatol": 1e-3 * p.f2})
-    warp = float(best.x) if best.fun < realisation_error(name, _sections_sos(name, fs), fs, 160) \
-        else p.f2
-    sos = _sections_sos(name, fs, warp)
-    err = realisation_error(name, sos, fs)
-    if err > REFUSE_ERROR:
+    d = _shipped(name, fs) or _scipy_design(name, fs)
+    if d.max_error > REFUSE_ERROR:
         raise SignalError(
             f"sample rate {fs:g} Hz is too low for weighting {name}: the digital filter deviates "
-            f"{err:.1%} from the analog response in {lo:g}-{hi:g} Hz (refused above "
+            f"{d.max_error:.1%} from the analog response in {lo:g}-{hi:g} Hz (refused above "
             f"{REFUSE_ERROR:.0%}); 1000 Hz or more keeps it within {ERROR_BOUND:.0%}"
         )
-    return DigitalWeighting(name, fs, sos, err, (lo, hi), warp)
+    return d
 
 
 def error_table(rates_hz=(400.0, 500.0, 800.0, 1000.0, 2000.0, 5000.0, 10000.0)) -> dict:
