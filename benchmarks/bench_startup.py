@@ -14,13 +14,17 @@ Three states of the start-up cache (:mod:`crane_twin.model.diskcache`):
 "warm" finds the equilibrium (a rerun); "new user" has an empty per-user
 cache (the first process of a new parameter file or case); "no cache" runs
 with ``CRANE_TWIN_CACHE_DIR=off``. The anti-alias designs of a run ship with
-the package, so no state imports scipy.signal.
+the package, and so do the comfort weightings at 1 kHz that simulate's
+report.json evaluates (crane_twin/comfort/weighting_designs.json, run by the
+core's SOS kernel), so no state imports scipy (~1.0 s of a fresh process).
 
 The target (issue 16): the whole ``crane-twin simulate D1-F2-d20-F --duration
 0.01 --out DIR`` process <= 0.6 s and <= 4x a bare ``python -c "import numpy,
 yaml"``, both printed here from the same run. With ``--base DIR`` (a checkout
 of an earlier commit, run with its own PYTHONPATH) the same whole process of
-that checkout is timed beside it.
+that checkout is timed beside it. Every child starts in an empty folder,
+so the one started for ``--base`` imports that checkout even when this
+script is run from inside another.
 
     python benchmarks/bench_startup.py [--repeat 5] [--base /work/wt/core-base]
 """
@@ -68,19 +72,24 @@ def _child_cpu():
     return usage.ru_utime + usage.ru_stime
 
 
-def _spawn(argv, env):
-    """(wall, stdout, cpu) of one child process [s]."""
+def _spawn(argv, env, cwd):
+    """(wall, stdout, cpu, start) of one child process [s], started in the empty folder ``cwd``.
+
+    Not in this process's folder: ``python -c`` puts its working directory first on sys.path, so
+    a child started inside a checkout imports that checkout's crane_twin, not its PYTHONPATH's
+    (the ``--base`` figure would be this tree's).
+    """
     cpu0 = _child_cpu()
     start = time.time()
-    proc = subprocess.run(argv, env=env, capture_output=True, text=True)
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True, cwd=cwd)
     wall = time.time() - start
     if proc.returncode != 0:
         raise SystemExit(f"{argv} failed:\n{proc.stderr[-2000:]}")
     return wall, proc.stdout, _child_cpu() - cpu0, start
 
 
-def _phases(env):
-    wall, out, _, start = _spawn([sys.executable, "-c", CHILD], env)
+def _phases(env, cwd):
+    wall, out, _, start = _spawn([sys.executable, "-c", CHILD], env, cwd)
     data = json.loads(out.strip().splitlines()[-1])
     row, last = {}, start
     for name, t, _ in data["marks"]:
@@ -104,8 +113,10 @@ def main():
                  "import numpy, yaml": [py, "-c", "import numpy, yaml"]}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        cwd = tmp / "cwd"
+        cwd.mkdir()
         warm = dict(env, CRANE_TWIN_CACHE_DIR=str(tmp / "cache"))
-        _phases(warm)  # fills the cache
+        _phases(warm, cwd)  # fills the cache
         procs = {"this tree": (warm, ROOT)}
         if args.base is not None:
             base = dict(os.environ, PYTHONPATH=str(args.base.resolve()), CRANE_TWIN_CACHE_DIR=str(tmp / "base-cache"))
@@ -113,19 +124,19 @@ def main():
         simulate = {name: [py, "-c", SIMULATE, "simulate", "D1-F2-d20-F", "--duration", "0.01", "--quiet"]
                     for name in procs}
         for name, (penv, _) in procs.items():
-            _spawn(simulate[name] + ["--out", str(tmp / "warm-up")], penv)  # fills its caches (numba's too)
+            _spawn(simulate[name] + ["--out", str(tmp / "warm-up")], penv, cwd)  # fills its caches (numba's too)
         base_rows = {name: [] for name in baselines}
         rows = {state: [] for state in STATES}
         whole = {name: [] for name in procs}
         for k in range(args.repeat):
             for name, argv in baselines.items():
-                wall, _, cpu, _ = _spawn(argv, env)
+                wall, _, cpu, _ = _spawn(argv, env, cwd)
                 base_rows[name].append((wall, cpu))
-            rows["no cache"].append(_phases(dict(env, CRANE_TWIN_CACHE_DIR="off")))
-            rows["new user"].append(_phases(dict(env, CRANE_TWIN_CACHE_DIR=str(tmp / f"empty{k}"))))
-            rows["warm"].append(_phases(warm))
+            rows["no cache"].append(_phases(dict(env, CRANE_TWIN_CACHE_DIR="off"), cwd))
+            rows["new user"].append(_phases(dict(env, CRANE_TWIN_CACHE_DIR=str(tmp / f"empty{k}")), cwd))
+            rows["warm"].append(_phases(warm, cwd))
             for name, (penv, _) in procs.items():
-                wall, _, cpu, _ = _spawn(simulate[name] + ["--out", str(tmp / f"sim{k}")], penv)
+                wall, _, cpu, _ = _spawn(simulate[name] + ["--out", str(tmp / f"sim{k}")], penv, cwd)
                 whole[name].append((wall, cpu))
     med = statistics.median
     print(f"start-up of a fresh process, median of {args.repeat} [s] (wall includes this machine's load; "

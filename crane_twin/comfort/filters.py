@@ -51,17 +51,18 @@ def sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray,
     -------
     y : ndarray (channels, n)
     zf : ndarray (channels, n_sections, 2)
-        The states after the last sample, to continue with the next block.
+        The states after the last sample, to continue with the next block
+        (a transposed view of a fresh array; ``zi`` is not changed).
     """
     s = np.ascontiguousarray(sos, dtype=float)
     x = np.asarray(x, dtype=float)
     c = x.shape[0]
-    # The core's layout: samples row-major (n, channels), states (sections, channels).
-    z0 = np.ascontiguousarray(zi[:, :, 0].T, dtype=float)
-    z1 = np.ascontiguousarray(zi[:, :, 1].T, dtype=float)
+    # The core's layout: samples row-major (n, channels), each delay state (sections, channels);
+    # one transposed copy (2, sections, channels) holds both, updated in place by the kernel.
+    z = np.ascontiguousarray(np.transpose(zi, (2, 1, 0)), dtype=float)
     y = np.empty((c, x.shape[1]))
-    kernels.sos_decimate(s, np.ascontiguousarray(x.T), z0, z1, 0, 1, y.T, np.empty(c))
-    return y, np.stack([z0.T, z1.T], axis=-1)
+    kernels.sos_decimate(s, np.ascontiguousarray(x.T), z[0], z[1], 0, 1, y.T, np.empty(c))
+    return y, np.transpose(z, (2, 1, 0))
 
 
 def first_order_section(b0: float, pole: float) -> np.ndarray:
