@@ -67,8 +67,9 @@ def main(argv=None):
         bag = work / "bench"
         messages = write_bag(bag / "bench.mcap", args.duration)
         size = sum(p.stat().st_size for p in bag.iterdir())
-        # Importing the comfort layer (scipy.signal) is process start-up, not
-        # analysis: measured apart, in this fresh process, before the runs.
+        # Importing the comfort layer is process start-up, not analysis: measured
+        # apart, in this fresh process, before the runs (it imported scipy.signal,
+        # ~0.9 s, until the 1 kHz weighting designs shipped with the package).
         t0 = time.perf_counter()
         import crane_twin.comfort.evaluator  # noqa: F401
         t_import = time.perf_counter() - t0
@@ -87,7 +88,7 @@ def main(argv=None):
         print(f"throughput: {rate:,.0f} messages/s (target >= 200,000: {'met' if rate >= 200_000 else 'NOT met'}); "
               f"first run in this process {messages / times[0]:,.0f} messages/s (one-time filter design "
               f"and caches included)")
-        print(f"start-up: importing the comfort layer (scipy.signal) {t_import:.2f} s, once per process")
+        print(f"start-up: importing the comfort layer {t_import:.2f} s, once per process")
         print(f"SV_RMS {analysis.report['sv_rms']:.3f} m/s² (sanity)")
     finally:
         shutil.rmtree(work, ignore_errors=True)

@@ -62,7 +62,7 @@ def main(argv=None):
     print(f"{n} variants of {CASE}, {args.duration:g} s each; load average {os.getloadavg()[0]:.2f} at the start")
 
     simulate(params, CASE, duration_s=0.01)  # load the compiled kernel (the workers pay theirs below)
-    import crane_twin.comfort  # noqa: F401  (scipy.signal: once per process, 1.4 s of CPU here)
+    import crane_twin.comfort  # noqa: F401  (once per process; no scipy since its 1 kHz designs ship)
     variants = [resolve_variant(params, v) for v in plan.variants]
     wall0, cpu0 = time.perf_counter(), time.process_time()
     for p in variants:
