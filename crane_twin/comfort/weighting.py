@@ -254,7 +254,7 @@ def _scipy_design(name: str, fs: float) -> DigitalWeighting:
 def _shipped(name: str, fs: float) -> DigitalWeighting | None:
     """Weighting ``name`` at ``fs`` from :data:`SHIPPED`, or None (another rate, changed parameters, no file)."""
     try:
-        entry = _shipped_file()["designs"][repr(fs)][name]
+        entry = _shipped_file()["designs"][repr(float(fs))][name]
         if entry["parameters"] != repr(parameters(name)):
             return None  # the table changed since the file was written: design anew
         sos, zi = np.array(entry["sos"], dtype=float), np.array(entry["zi"], dtype=float)
