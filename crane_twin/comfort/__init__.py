@@ -1,9 +1,12 @@
 """Operator comfort: ISO 2631-1:1997 and BS 6841:1987 weightings and indices.
 
-numpy/scipy only, no ROS.  The online comfort node and the offline analysis
-both call this package; see docs/comfort.md.
+numpy and the compiled core's SOS kernel, no ROS; scipy only to design a
+rate whose weightings the package does not ship (it ships 1 kHz), for warm
+starts and to resample irregular records.  The online comfort node and the
+offline analysis both call this package; see docs/comfort.md.
 
 - :mod:`.weighting`  analog weightings and their digital realisation
+- :mod:`.filters`    running the sections (the core's SOS kernel)
 - :mod:`.metrics`    per-channel indices, accumulated block by block
 - :mod:`.presets`    locations, axes, weightings and factors per standard
 - :mod:`.combine`    PV, SV and T15 (paper eqs. 3.1-3.4, 4.1)
