@@ -11,7 +11,8 @@ alternating, with the ratios):
   command, start-up included) and of ``crane-twin run`` (the whole command:
   the CLI and its four node processes, from the kernel's rusage of the
   waited-for children), and of each node (its own exit line in
-  ``DIR/logs/<node>.log``), with the run's CPU as a multiple of simulate's.
+  ``DIR/logs/nodes.log``: the one process of the nodes; a checkout before
+  it, one per node), with the run's CPU as a multiple of simulate's.
   CPU-seconds, unlike wall time, hardly change when other work shares the
   cores, so they compare under load;
 - the wall time of the whole ``crane-twin run`` and the start-up to the
@@ -102,8 +103,13 @@ def node_cpu(logs: Path) -> dict:
     return out
 
 
+def logs_text(logs: Path) -> str:
+    """Every log of a run: ``nodes.log`` (one process) or ``<node>.log`` each (a checkout before it)."""
+    return "\n".join(log.read_text(errors="replace") for log in sorted(logs.glob("*.log")))
+
+
 def first_block_unix(logs: Path):
-    m = LOG_TIME.search((logs / "simulator.log").read_text(errors="replace"))
+    m = LOG_TIME.search(logs_text(logs))
     return float(m.group(1)) if m else None
 
 
@@ -172,7 +178,7 @@ def run_real_time(tree, case, duration, out, domain, busy=None):
     js = share_per_second(got["joint_states"], 100.0, t0 + 0.5, t1)
     return {"wall_s": wall, "cpu_s": cpu, "lag": stats["lag"], "nodes": node_cpu(out / "logs"),
             "imu": imu, "joint_states": js, "received": {k: len(v) for k, v in got.items()},
-            "published": stats["published"], "refused": "refused" in (out / "logs" / "simulator.log").read_text()}
+            "published": stats["published"], "refused": "refused" in logs_text(out / "logs")}
 
 
 def fmt(x, spec=".2f"):
@@ -233,7 +239,9 @@ def print_cpu_table(results, cols, d):
     rows = []
     rows.append(("simulate (whole command)", {c: med([s["cpu_s"] for s in results[c]["simulate"]]) / d for c in cols}))
     rows.append(("run (whole command, all processes)", {c: med([s["cpu_s"] for s in results[c]["run"]]) / d for c in cols}))
-    for node in ("simulator", "recorder", "comfort", "trajectory"):
+    for node in ("nodes", "simulator", "recorder", "comfort", "trajectory"):
+        if not any(node in s["nodes"] for c in cols for s in results[c]["run"]):
+            continue
         rows.append((f"  {node}", {c: (lambda v: None if v is None else v / d)(
             med([s["nodes"].get(node) for s in results[c]["run"]])) for c in cols}))
     rows.append(("run / simulate [x]", {c: rows[1][1][c] / rows[0][1][c] for c in cols}))

@@ -19,13 +19,13 @@ simulator:
     clock_rate_hz: 100           # /clock rate; divides 10 kHz
     loads_rate_hz: 200           # /crane/loads/<joint> rate; divides 10 kHz; anti-aliased (docs/model.md)
     real_time: false
-    block_steps: 0               # 0 = 100 steps (fast), 20 steps (real time)
+    block_steps: 0               # 0 = 200 steps (fast), 20 steps (real time)
     wait_for_setpoints: true
     setpoint_timeout_s: 30.0
     lockstep: false              # true: wait for a controller's answer to every joint state (docs/ros.md)
     lockstep_timeout_s: 10.0     # lock-step: longest wait for one answer [s of wall time]
     consumers: [recorder, comfort]
-    flow_window_s: 0.0           # 0 = automatic: 0.05 s (fast), 1.0 s (real time)
+    flow_window_s: 0.0           # 0 = automatic: 0.2 s (fast), 1.0 s (real time)
     stall_timeout_s: 30.0
     orientation_variance: 0.0
     angular_velocity_variance: 0.0
@@ -47,12 +47,12 @@ comfort:
     topics: [""]                 # [""] = /crane/<location>/imu
     message_type: sensor_msgs/msg/Imu
     publish_rate_hz: 10.0
-    block_s: 0.01                # evaluation blocks on a fixed sim-time grid (determinism)
+    block_s: 0.05                # evaluation blocks on a fixed sim-time grid (determinism)
     report_at_s: 13.0            # the paper's indices use t = 13 s
     duration_s: 0.0
     report_file: ""
     publish_weighted: true
-    poll_period_s: 0.005         # queued samples taken every 5 ms of wall time
+    poll_period_s: 0.02          # queued samples taken every 20 ms of wall time
     tau_s: 1.0
     daily_exposure_h: 8.0
     consumers: [recorder]
@@ -62,7 +62,7 @@ recorder:
     discover: false
     end_time_s: 0.0
     linger_s: 0.3
-    poll_period_s: 0.005
+    poll_period_s: 0.02
     case: D1-F2-d20-F
     crane_config: ""
     log_time: clock              # log times: the latest /clock recorded (simulation time)

@@ -229,7 +229,7 @@ def test_sigint_during_a_lockstep_wait_leaves_a_finished_bag(tmp_path):
         deadline = time.monotonic() + 120
 
         def log_text():
-            logs = list(tmp_path.parent.glob(f".staging-{tmp_path.name}-*/logs/simulator.log"))
+            logs = list(tmp_path.parent.glob(f".staging-{tmp_path.name}-*/logs/nodes.log"))
             return logs[0].read_text() if logs else ""
         while time.monotonic() < deadline and "integrating" not in log_text():
             time.sleep(0.1)

@@ -40,19 +40,29 @@ def _spin_until(context, nodes, done, timeout=10.0):
 
 
 def test_comfort_node_leaves_out_a_refused_block_and_says_so(context):
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from rclpy.serialization import serialize_message
 
     from crane_twin.nodes.comfort import ComfortNode
-    from crane_twin.nodes.convert import ImuFiller
-    from crane_twin.nodes.qos import STREAM_QOS
 
     node = ComfortNode(context=context, parameter_overrides=[
         Parameter("report_at_s", value=2.0), Parameter("publish_weighted", value=False),
-        Parameter("consumers", value=[""])])
+        Parameter("consumers", value=[""]), Parameter("block_s", value=0.01)])
     listener = Node("listener", context=context)
+    try:
+        _refused_block_is_left_out(context, node, listener)
+    finally:  # a node left alive would publish into the later tests' runs on this domain
+        listener.destroy_node()
+        node.destroy_node()
+
+
+def _refused_block_is_left_out(context, node, listener):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.serialization import serialize_message
+
+    from crane_twin.nodes.convert import ImuFiller
+    from crane_twin.nodes.qos import STREAM_QOS
+
     got = []
     listener.create_subscription(DiagnosticArray, "/crane/comfort", got.append, STREAM_QOS)
     assert _spin_until(context, [node, listener], lambda: node.count_subscribers("/crane/comfort") > 0)
@@ -89,8 +99,6 @@ def test_comfort_node_leaves_out_a_refused_block_and_says_so(context):
     inputs = [s for m in got for s in m.status if s.name == "comfort/input"]
     assert all(s.level == DiagnosticStatus.ERROR and "/crane/seat/imu" in s.message for s in inputs)
     assert "non-finite" in inputs[0].message
-    listener.destroy_node()
-    node.destroy_node()
 
 
 def test_comfort_node_publishes_the_evaluators_pv(context):

@@ -117,5 +117,5 @@ def test_run_with_overwrite_keeps_the_users_files_and_its_own_rerun_replaces_onl
     assert main(argv) == 0
     after = _snapshot(out)
     assert {k: v for k, v in after.items() if k in before} == before
-    assert {"run.mcap", "metadata.yaml", "report.json", "logs/simulator.log"} <= set(after)
+    assert {"run.mcap", "metadata.yaml", "report.json", "logs/nodes.log"} <= set(after)
     assert not list(tmp_path.glob(".*"))  # no staging or backup folder left beside it

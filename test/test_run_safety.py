@@ -59,7 +59,7 @@ def test_a_failed_run_leaves_the_earlier_run_byte_identical(tmp_path):
     assert _snapshot(out) == before
     partial = tmp_path / "out.partial"
     assert f"kept what it wrote in {partial}" in result.stderr and f"{out} (the earlier run) is unchanged" in result.stderr
-    assert (partial / "logs" / "comfort.log").is_file() and str(partial / "logs" / "comfort.log") in result.stderr
+    assert (partial / "logs" / "nodes.log").is_file() and str(partial / "logs" / "nodes.log") in result.stderr
     state = inspect_bag(partial / "run.mcap")
     assert not state.exists or state.finished
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml", "out", "out.partial"]
@@ -76,7 +76,8 @@ def test_a_complete_run_replaces_the_folder_whole_and_leases_a_domain(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no staging, backup or partial left
     assert sorted(p.name for p in out.iterdir()) == [manifest_name("run"), "logs", "metadata.yaml", "report.json",
                                                      "run.mcap"]
-    assert (out / "logs" / "simulator.log").read_bytes() != b"\x00earlier\x01"
+    assert not (out / "logs" / "simulator.log").exists()  # the earlier run's log went with it
+    assert "integrating" in (out / "logs" / "nodes.log").read_text()
     # The staging folder's name is in no output that names files (the logs say where a node wrote).
     assert ".staging-" not in (out / "report.json").read_text()
     assert ".staging-" not in (out / "metadata.yaml").read_text()

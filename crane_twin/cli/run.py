@@ -208,13 +208,13 @@ class Child:
 
     def failure(self) -> tuple[str, str]:
         """Why the process exited early: ``(node, text)``, the node's own one-line error (run_nodes'
-        ``<node>: error: ...``) if one printed it, else ``("nodes", the last lines of the log)``."""
+        ``<node>: error: ...``) if one printed it, else ``(None, the last lines of the log)``."""
         for line in reversed(self.tail(lines=40).splitlines()):
             for node in self.nodes:
                 prefix = f"{node}: error: "
                 if line.startswith(prefix):
                     return node, f"{line[len(prefix):]} (log: {self.shown_log_path})"
-        return "nodes", f"last lines of {self.shown_log_path}:\n{self.tail()}"
+        return None, f"last lines of {self.shown_log_path}:\n{self.tail()}"
 
     def interrupt(self):
         """SIGINT if still running (the node closes its files and exits)."""
@@ -427,7 +427,8 @@ def _wait(child, report_path, deadline, timeout):
             node, why = child.failure()
             if code == 0:
                 raise RunError(f"the nodes exited before the end of the run, without a report: {why}")
-            raise RunError(f"node {node} exited with code {code} before the end of the run: {why}")
+            who = "the nodes' process" if node is None else f"node {node}"
+            raise RunError(f"{who} exited with code {code} before the end of the run: {why}")
         if time.monotonic() > deadline:
             raise RunError(f"the run did not finish within {timeout:g} s of wall time (--timeout); "
                            f"last lines of the log:\n{child.tail()}")

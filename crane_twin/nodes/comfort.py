@@ -43,6 +43,7 @@ from std_msgs.msg import String
 from crane_twin.bag.encode import stamped_float64_template
 from crane_twin.comfort import STANDARDS, ComfortEvaluator, combine, comfort_scale
 from crane_twin.comfort.presets import LOCATIONS
+from crane_twin.constants import COMFORT_BLOCK_S
 from crane_twin.cycle import CYCLE_END_S
 from crane_twin.errors import ConfigError, CraneTwinError, SignalError
 from crane_twin.nodes.convert import (
@@ -97,10 +98,10 @@ class ComfortNode(Node):
         self.duration_s = ps.declare("duration_s", 0.0, "length of the run [s]; the report is made at "
                                      "min(report_at_s, duration_s); 0: unknown (report at report_at_s or "
                                      "at shutdown)", float_range=(0.0, 1e6))
-        self.block_s = ps.declare("block_s", 0.01, "evaluation block [s of simulation time]: samples are fed "
+        self.block_s = ps.declare("block_s", COMFORT_BLOCK_S, "evaluation block [s of simulation time]: samples are fed "
                                   "in blocks ending on this grid (and at publications, the report and the "
                                   "end), so the figures do not depend on message arrival", float_range=(0.001, 1.0))
-        self.poll_period_s = ps.declare("poll_period_s", 0.005, "how often queued samples are taken [s of wall "
+        self.poll_period_s = ps.declare("poll_period_s", 0.02, "how often queued samples are taken [s of wall "
                                         "time] (crane_twin.nodes.flow.Poller)", float_range=(0.0005, 1.0))
         self.report_file = ps.declare("report_file", "", "write the final report (JSON) here")
         self.publish_weighted = ps.declare("publish_weighted", True, "publish /crane/comfort/weighted/<location>")
@@ -252,6 +253,8 @@ class ComfortNode(Node):
             # the block is left out whole and the evaluation goes on with the
             # next one; the report says what is missing (docs/ros.md).
             self._skip(block, stamps, error)
+            return
+        if not self.context.ok():  # the last block after SIGINT: nobody left to receive it
             return
         for loc, (pub, template) in self._weighted.items():
             publish_encoded(pub, template, stamps, weighted[loc])

@@ -39,6 +39,10 @@ __all__ = ["PROGRESS_PREFIX", "progress_topic", "ProgressPublisher", "ProgressGa
            "cdr_stamp_ns",
            "publishers_matched", "PolledGroup", "Poller", "NodeThread"]
 
+#: CPU time [s] of each node thread that ended, by thread name (the exit line of a process of
+#: several nodes says where its CPU went: crane_twin.nodes.runtime.run_nodes).
+THREAD_CPU_S: dict[str, float] = {}
+
 #: Hidden (a token starting with "_"): internal flow control, not a data stream.
 PROGRESS_PREFIX = "/crane/_progress"
 
@@ -285,6 +289,8 @@ class NodeThread:
             # was the last); anything else is raised again in the executor's thread.
             if not (self.stop_event.is_set() and isinstance(error, InvalidHandle)):
                 self._error = error
+        finally:
+            THREAD_CPU_S[self._thread.name] = time.thread_time()
         if not self.stop_event.is_set():
             self._wake.trigger()
 

@@ -120,7 +120,7 @@ class RecorderNode(Node):
                                                       "(if they have a publisher)") if t]
         self.linger_s = ps.declare("linger_s", 0.3, "wall time to keep recording after the end [s]",
                                    float_range=(0.0, 60.0))
-        self.poll_period_s = ps.declare("poll_period_s", 0.005, "how often queued messages are taken [s of wall "
+        self.poll_period_s = ps.declare("poll_period_s", 0.02, "how often queued messages are taken [s of wall "
                                         "time] (crane_twin.nodes.flow.Poller)", float_range=(0.0005, 1.0))
         self.case = ps.declare("case", DEFAULT_CASE, "load case, for the metadata record",
                                check=lambda n, v: check_choice(n, v, CASE_NAMES))

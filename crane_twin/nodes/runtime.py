@@ -26,6 +26,7 @@ from rclpy.executors import (
 )
 
 from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.nodes.flow import THREAD_CPU_S
 
 __all__ = ["run_node", "run_nodes", "NodeFailure", "reject_undeclared_parameters", "EXIT_USER_ERROR"]
 
@@ -178,7 +179,9 @@ def run_nodes(factories, label, args=None) -> int:
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, signal.SIG_IGN)
         # Built order: the simulator (the source) stops first, the recorder
-        # (which records everyone) after the others.
+        # (which records everyone) after the others. One node's failing
+        # clean-up must not cost another its own (the recorder's bag).
+        bug = None
         for node_name, node in nodes.items():
             try:
                 shutdown = getattr(node, "shutdown", None)
@@ -187,12 +190,22 @@ def run_nodes(factories, label, args=None) -> int:
             except CraneTwinError as error:
                 print(f"{node_name}: error: {error}", file=sys.stderr, flush=True)
                 code = code or EXIT_USER_ERROR
+            except Exception as error:
+                if rclpy.ok():
+                    bug = bug or error  # raised below, after the others' clean-up
+                else:  # after a signal: rcl refuses what needs the context (a last publication)
+                    print(f"{node_name}: stopped by a signal while shutting down ({type(error).__name__}: "
+                          f"{_first_line(error)})", file=sys.stderr, flush=True)
         for node in nodes.values():
             node.destroy_node()
         rclpy.try_shutdown()
+        if bug is not None:
+            raise bug
     if nodes:
         use = resource.getrusage(resource.RUSAGE_SELF)
         # One line for `crane-twin run`'s logs: where the machine's time went.
+        threads = "".join(f", {name} {cpu:.2f}" for name, cpu in THREAD_CPU_S.items())
         print(f"[{label}] exit {code}: {time.monotonic() - wall0:.2f} s wall, {use.ru_utime:.2f} s user + "
-              f"{use.ru_stime:.2f} s system CPU (all threads)", file=sys.stderr, flush=True)
+              f"{use.ru_stime:.2f} s system CPU (all threads; CPU-s of the main thread "
+              f"{time.thread_time():.2f}{threads})", file=sys.stderr, flush=True)
     return code

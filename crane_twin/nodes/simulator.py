@@ -94,7 +94,12 @@ IMU_FRAME = {loc: f"crane/{loc}" for loc in LOCATIONS}
 
 
 
-FAST_FLOW_WINDOW_S = 0.05
+#: As fast as possible: how far ahead of its slowest consumer [s of simulation time]; the
+#: consumers take a batch every 20 ms of wall time, so it spans a few of their passes.
+FAST_FLOW_WINDOW_S = 0.2
+#: RK4 steps per block as fast as possible: 20 ms of simulation time (a block's fixed cost,
+#: ~0.4 ms of Python per block, is then a tenth of its integration).
+FAST_BLOCK_STEPS = 200
 REAL_TIME_FLOW_WINDOW_S = 1.0
 #: How soon a step blocked by flow control looks again [s of wall time].
 RETRY_S = 0.001
@@ -131,9 +136,9 @@ class SimulatorNode(Node):
                                         "/crane/loads/<joint> rate [Hz], divides 10 kHz (anti-aliased "
                                         "before decimation; docs/model.md says why 200 Hz)", check=check_rate)
         self.real_time = ps.declare("real_time", False, "pace simulation time to the wall clock")
-        self.block_steps = ps.declare("block_steps", 0, "RK4 steps per published block; 0: 100 "
-                                      f"(10 ms) as fast as possible, {REAL_TIME_BLOCK_STEPS} "
-                                      f"({REAL_TIME_BLOCK_STEPS // 10} ms) in real time",
+        self.block_steps = ps.declare("block_steps", 0, "RK4 steps per published block; 0: "
+                                      f"{FAST_BLOCK_STEPS} ({FAST_BLOCK_STEPS // 10} ms) as fast as possible, "
+                                      f"{REAL_TIME_BLOCK_STEPS} ({REAL_TIME_BLOCK_STEPS // 10} ms) in real time",
                                       int_range=(0, 100_000))
         self.wait_for_setpoints = ps.declare("wait_for_setpoints", True, "wait for a trajectory on "
                                              "/crane/drive_setpoints before integrating")
@@ -187,7 +192,7 @@ class SimulatorNode(Node):
                                                     self.real_time)
             self.wait_for_setpoints = False  # the controller's answers are the setpoints
         if self.block_steps == 0:
-            self.block_steps = REAL_TIME_BLOCK_STEPS if self.real_time else 100
+            self.block_steps = REAL_TIME_BLOCK_STEPS if self.real_time else FAST_BLOCK_STEPS
         self._set_flow_window(self.flow_window_s)
         self._clock_period_ns = NS // self.clock_rate_hz
         self._next_clock_ns = self._clock_period_ns

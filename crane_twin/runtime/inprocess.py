@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from crane_twin.comfort import ComfortEvaluator
-from crane_twin.constants import NS
+from crane_twin.constants import COMFORT_BLOCK_S, NS
 from crane_twin.cycle import CYCLE_END_S, RUN_DURATION_S
 from crane_twin.fatigue.joints import load_figures
 from crane_twin.model.simulator import DT_NS, simulate
@@ -27,7 +27,7 @@ from crane_twin.model.simulator import DT_NS, simulate
 __all__ = ["NODE_BLOCK_S", "node_report", "result_report", "simulated_report", "simulated_case"]
 
 #: The comfort node's evaluation block (config/nodes.yaml comfort.block_s) [s].
-NODE_BLOCK_S = 0.01
+NODE_BLOCK_S = COMFORT_BLOCK_S
 
 
 def node_report(acceleration, time_ns, report_at_s, *, sample_rate_hz=1000.0, standard="iso2631-1",
