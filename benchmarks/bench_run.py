@@ -42,7 +42,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
-EXIT_LINE = re.compile(r"\[(\w+)\] exit (-?\d+): ([\d.]+) s wall, ([\d.]+) s user \+ ([\d.]+) s system")
+EXIT_LINE = re.compile(r"\[([\w+]+)\] exit (-?\d+): ([\d.]+) s wall, ([\d.]+) s user \+ ([\d.]+) s system")
 LOG_TIME = re.compile(r"\[(\d+\.\d+)\] \[simulator\]: consumers matched, integrating")
 
 CONTROLLER = r'''
@@ -239,9 +239,8 @@ def print_cpu_table(results, cols, d):
     rows = []
     rows.append(("simulate (whole command)", {c: med([s["cpu_s"] for s in results[c]["simulate"]]) / d for c in cols}))
     rows.append(("run (whole command, all processes)", {c: med([s["cpu_s"] for s in results[c]["run"]]) / d for c in cols}))
-    for node in ("nodes", "simulator", "recorder", "comfort", "trajectory"):
-        if not any(node in s["nodes"] for c in cols for s in results[c]["run"]):
-            continue
+    processes = sorted({p for c in cols for s in results[c]["run"] for p in s["nodes"]}, key=lambda p: -len(p))
+    for node in processes:
         rows.append((f"  {node}", {c: (lambda v: None if v is None else v / d)(
             med([s["nodes"].get(node) for s in results[c]["run"]])) for c in cols}))
     rows.append(("run / simulate [x]", {c: rows[1][1][c] / rows[0][1][c] for c in cols}))

@@ -27,10 +27,9 @@ from numbers import Integral, Real
 from pathlib import Path
 from typing import Any
 
-from mcap.writer import CompressionType, IndexType, Writer
-
 from crane_twin.errors import BagError
 
+from .mcapwrite import BulkWriter
 from .msgdefs import message_definition, normalize_type_name, type_hash
 from .rosbag2_meta import (
     TopicSummary,
@@ -45,8 +44,8 @@ CRANE_TWIN_RECORD = "crane_twin"
 #: Name of rosbag2's metadata record.
 ROSBAG2_RECORD = "rosbag2"
 
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
+#: Chunk compression option -> the name a Chunk record stores.
+_COMPRESSION = {"zstd": "zstd", "lz4": "lz4", "none": ""}
 
 
 class _DirectFile:
@@ -190,17 +189,9 @@ class McapSink:
             self._file = _DirectFile(self.path)
         except OSError as err:
             raise BagError(f"cannot create bag file {self.path}: {err.strerror or err}") from None
-        self._writer = Writer(
-            self._file,
-            chunk_size=chunk_size,
-            compression=_COMPRESSION[compression],
-            index_types=IndexType.ALL,
-            repeat_channels=True,
-            repeat_schemas=True,
-            use_chunking=True,
-            use_statistics=True,
-            use_summary_offsets=True,
-        )
+        # The file mcap's Writer writes with every index, repeated schemas and channels,
+        # statistics and summary offsets, a batch of messages per call (crane_twin.bag.mcapwrite).
+        self._writer = BulkWriter(self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         from crane_twin import __version__
 
         # rosbag2 writes library "libmcap <version>"; ours says who wrote it.
@@ -260,14 +251,14 @@ class McapSink:
         if channel is None:
             self.write(topic, b"", 0, 0)  # the error naming the added topics
         log_time_ns = _time_ns(log_time_ns, "log time", topic)
-        add = self._writer.add_message
-        for data, publish_time_ns in zip(messages, publish_times_ns):
-            if type(data) is not bytes or type(publish_time_ns) is not int or not 0 <= publish_time_ns < 2**64:
-                # the uncommon case: converted or refused one by one, as write does
+        messages, publish_times_ns = list(messages), list(publish_times_ns)
+        if len(messages) == len(publish_times_ns) and all(type(d) is bytes for d in messages) and all(
+                type(t) is int and 0 <= t < 2**64 for t in publish_times_ns):
+            self._writer.add_messages(channel, log_time_ns, messages, publish_times_ns)
+            self._topics[topic].message_count += len(messages)
+        else:  # the uncommon case: converted or refused one by one, as write does
+            for data, publish_time_ns in zip(messages, publish_times_ns):
                 self.write(topic, data, log_time_ns, publish_time_ns)
-                continue
-            add(channel, log_time_ns, data, publish_time_ns, 0)
-            self._topics[topic].message_count += 1
         if messages:
             self.start_ns = log_time_ns if self.start_ns is None else min(self.start_ns, log_time_ns)
             self.end_ns = log_time_ns if self.end_ns is None else max(self.end_ns, log_time_ns)

@@ -3,13 +3,15 @@
 ``crane-twin run`` starts the four nodes in one child process (a
 component container, :mod:`crane_twin.nodes.container`: one interpreter to
 start, and Fast DDS delivers between the nodes of one process without
-sockets), waits for the cycle to end, stops it cleanly (SIGINT, then a
-deadline, then SIGKILL) and leaves in DIR:
+sockets; with ``--real-time`` two, :data:`REAL_TIME_PROCESSES`), waits for
+the cycle to end, stops them cleanly (SIGINT, then a deadline, then
+SIGKILL) and leaves in DIR:
 
 - ``run.mcap`` (+ rosbag2's ``metadata.yaml``): every topic of the run;
 - ``report.json``: the comfort report at t = 13 s (or the end of a shorter
   run), the schema ``crane-twin analyze`` writes, plus a ``run`` block;
-- ``logs/nodes.log``: the nodes' output; ``logs/run_params.yaml``: the
+- ``logs/nodes.log`` (real time: ``simulator.log``, ``consumers.log``): the
+  nodes' output; ``logs/run_params.yaml``: the
   parameters the run set per node (after ``config/nodes.yaml`` and ``--params``).
 
 Nothing in DIR changes until the run is complete: the nodes write into a
@@ -44,6 +46,7 @@ from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.nodes.runid import new_run_id
 from crane_twin.outputs import check_target, commit_directory, new_staging, partial_folder
 from crane_twin.share import share_file
 from crane_twin.stop import STOP_SIGNALS, StopSignals, die_with_parent, mark_reported, signal_label
@@ -52,6 +55,16 @@ from crane_twin.study.domains import lease_domain, share_domain
 # Built in this order, shut down in this order: the simulator (the source) first, the
 # recorder (which records the others) after the comfort node and the trajectory.
 NODES = ("simulator", "trajectory", "comfort", "recorder")
+#: The processes of a run, ``(log name, nodes)``. As fast as possible: one
+#: (an interpreter to start, and Fast DDS delivers within a process without
+#: sockets: a third of the CPU of four processes). In real time the consumers
+#: get a process of their own: sharing the pacing thread's interpreter, their
+#: bursts of intake held the GIL when a block was due (|sim - wall| p99 18 ms
+#: against 9 ms in separate processes, docs/ros.md "One process").
+ONE_PROCESS = (("nodes", NODES + ("viewer",)),)
+REAL_TIME_PROCESSES = (("simulator", ("simulator", "trajectory")), ("consumers", ("comfort", "recorder", "viewer")))
+#: Processes started SCHED_BATCH in real time (see _batch_and_die_with_parent).
+REAL_TIME_BATCH = ("consumers",)
 #: Wall time [s] the nodes get to exit after SIGINT before they are killed.
 STOP_GRACE_S = 10.0
 #: ROS domain IDs a user may choose (rmw_fastrtps accepts 0-232).
@@ -173,6 +186,20 @@ def child_env(logs: Path, real_time: bool = False) -> dict:
     return env
 
 
+def _batch_and_die_with_parent():
+    """preexec_fn of the consumers in real time: :func:`_die_with_parent`, and SCHED_BATCH.
+
+    A batch process gets the same share of the CPU but does not preempt
+    others when it wakes, so the simulator's pacing thread is not kept
+    waiting behind a consumer's burst of intake (no privilege needed).
+    """
+    _die_with_parent()
+    try:
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except (AttributeError, OSError):  # not Linux: normal scheduling
+        pass
+
+
 def _die_with_parent():
     """preexec_fn: the child gets SIGTERM if crane-twin run dies, and the signals blocked while it
     was spawned (:func:`_spawning`) back (:func:`crane_twin.stop.die_with_parent`)."""
@@ -186,14 +213,15 @@ class Child:
     (``<node>: error: ...``) name the node that failed.
     """
 
-    def __init__(self, nodes, argv, env, log_path, shown_log_path=None):
+    def __init__(self, nodes, argv, env, log_path, shown_log_path=None, batch=False):
         self.nodes = tuple(nodes)
         self.log_path = log_path
         #: Where the log will be when the user reads a message (the run's final folder).
         self.shown_log_path = shown_log_path or log_path
         self._log = open(log_path, "w")
         self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+                                     stdin=subprocess.DEVNULL,
+                                     preexec_fn=_batch_and_die_with_parent if batch else _die_with_parent)
 
     @property
     def returncode(self):
@@ -330,7 +358,6 @@ def _run_nodes(args, staging, target, keep, ros, signals):
     base = nodes_config_path()
     overrides = node_overrides(args, staging)
     overrides["recorder"]["parameter_files"] = [str(base)] + [str(p.resolve()) for p in args.params]
-    from crane_twin.nodes.guard import new_run_id
     run_id = new_run_id()
     env = child_env(staging / "logs", args.real_time)
     env["ROS_DOMAIN_ID"] = str(domain)
@@ -343,26 +370,36 @@ def _run_nodes(args, staging, target, keep, ros, signals):
     guard = {"run_id": run_id, **({"settle_s": 0.0} if leased else {})}
     params = run_parameter_file(staging / "logs" / "run_params.yaml",
                                 {name: {**overrides[name], **guard} for name in names})
-    argv = [sys.executable, "-m", "crane_twin.nodes.container", ",".join(names), "--ros-args",
-            "--params-file", str(base)]
+    files = ["--params-file", str(base)]
     for p in [*(p.resolve() for p in args.params), params]:
-        argv += ["--params-file", str(p)]
-    child = None
+        files += ["--params-file", str(p)]
+    groups = [(log, [n for n in group if n in names])
+              for log, group in (REAL_TIME_PROCESSES if args.real_time else ONE_PROCESS)]
+    groups = [(log, group) for log, group in groups if group]
+    children = []
     wall0 = time.monotonic()
     try:
-        with _spawning():
-            child = Child(names, argv, env, staging / "logs" / "nodes.log",
-                          shown_log_path=keep / "logs" / "nodes.log")
+        for log, group in groups:
+            argv = [sys.executable, "-m", "crane_twin.nodes.container", ",".join(group), "--ros-args", *files]
+            with _spawning():
+                children.append(Child(group, argv, env, staging / "logs" / f"{log}.log",
+                                      shown_log_path=keep / "logs" / f"{log}.log",
+                                      batch=args.real_time and log in REAL_TIME_BATCH))
         mode = " in real time" if args.real_time else " in lock-step" if args.lockstep else ""
-        print(f"crane-twin run: {args.case}, {args.duration:g} s{mode}, "
-              f"nodes {', '.join(names)} (one process), ROS domain {domain} ({how}); writing beside {target}, "
-              f"moved into place when complete", file=sys.stderr, flush=True)
-        _wait(child, staging / "report.json", wall0 + timeout, timeout)
+        where = " + ".join(", ".join(group) for _, group in groups)
+        print(f"crane-twin run: {args.case}, {args.duration:g} s{mode}, nodes {where} "
+              f"({len(groups)} process{'es' if len(groups) > 1 else ''}), ROS domain {domain} ({how}); writing "
+              f"beside {target}, moved into place when complete", file=sys.stderr, flush=True)
+        _wait(children, staging / "report.json", wall0 + timeout, timeout)
     finally:
         signals.stopping = True  # from here on a signal cannot cut the stop short
         # Nodes without an end of their own (or all, on failure/interrupt): SIGINT, deadline, kill.
-        if child is not None:
-            child.stop(time.monotonic() + STOP_GRACE_S)
+        # All at once (each process shuts down in parallel), then one shared deadline.
+        for child in children:
+            child.interrupt()
+        deadline = time.monotonic() + STOP_GRACE_S
+        for child in children:
+            child.stop(deadline)
     return time.monotonic() - wall0, names
 
 
@@ -417,21 +454,23 @@ def _read_json(path):
         return None
 
 
-def _wait(child, report_path, deadline, timeout):
-    """Until the nodes' process ended with 0 and the report exists; RunError on a failure."""
+def _wait(children, report_path, deadline, timeout):
+    """Until every process of the nodes ended with 0 and the report exists; RunError on a failure."""
     while True:
-        code = child.returncode
-        if code is not None:
-            if code == 0 and report_path.is_file():
-                return
+        codes = [child.returncode for child in children]
+        if all(code == 0 for code in codes) and report_path.is_file():
+            return
+        for child, code in zip(children, codes):
+            if code is None or (code == 0 and any(c is None for c in codes)):
+                continue  # running, or done (its nodes' end came) while the others go on
             node, why = child.failure()
             if code == 0:
                 raise RunError(f"the nodes exited before the end of the run, without a report: {why}")
-            who = "the nodes' process" if node is None else f"node {node}"
+            who = f"the process of {', '.join(child.nodes)}" if node is None else f"node {node}"
             raise RunError(f"{who} exited with code {code} before the end of the run: {why}")
         if time.monotonic() > deadline:
             raise RunError(f"the run did not finish within {timeout:g} s of wall time (--timeout); "
-                           f"last lines of the log:\n{child.tail()}")
+                           f"last lines of the log:\n{children[0].tail()}")
         time.sleep(0.05)
 
 

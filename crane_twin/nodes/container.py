@@ -71,7 +71,7 @@ def main(argv=None):
         print(f"container: error: {error}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_USER_ERROR) from None
     factories = {name: node_class(name) for name in names}
-    raise SystemExit(run_nodes(factories, "nodes", [sys.argv[0], *argv[1:]]))
+    raise SystemExit(run_nodes(factories, "+".join(names), [sys.argv[0], *argv[1:]]))
 
 
 if __name__ == "__main__":

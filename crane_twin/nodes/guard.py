@@ -44,6 +44,7 @@ from std_msgs.msg import String
 
 from crane_twin.errors import CraneTwinError
 from crane_twin.nodes.qos import LATCHED_QOS
+from crane_twin.nodes.runid import new_run_id, run_order
 
 __all__ = ["CLAIM_TOPIC", "DomainConflict", "DomainGuard", "SETTLE_S", "GRACE_S", "run_order", "declare_guard",
            "new_run_id"]
@@ -61,20 +62,6 @@ CHECK_S = 1.0
 
 class DomainConflict(CraneTwinError):
     """Another twin (or another publisher of our topics) shares this node's ROS domain."""
-
-
-def new_run_id() -> str:
-    """A run id for this process, ``run-<start time ns>-<pid>`` (later runs sort after earlier ones)."""
-    return f"run-{time.time_ns()}-{os.getpid()}"
-
-
-def run_order(run_id: str):
-    """Sort key of a run id (:func:`new_run_id`): the older run first (malformed ids last, by text)."""
-    parts = run_id.split("-")
-    try:
-        return (0, int(parts[1]), int(parts[2]), run_id)
-    except (IndexError, ValueError):
-        return (1, 0, 0, run_id)
 
 
 def _domain() -> str:
