@@ -40,6 +40,7 @@ import time
 
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from crane_twin.errors import CraneTwinError
@@ -55,6 +56,12 @@ CLAIM_TOPIC = "/crane/_run"
 SETTLE_S = 1.5
 #: How long a second publisher on an owned topic may stay unexplained [s of wall time].
 GRACE_S = 2.0
+#: The claims subscription: every publisher's latched claim kept. With depth 1 (the
+#: publishers' own), a process of several nodes took only the claim that came last: every
+#: node of two runs started together heard the younger run's recorder alone, so the younger
+#: run never heard the older one and both went on (test_run_safety, two runs on one domain).
+CLAIMS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Check period of the owned topics [s of wall time] (each executor wake-up costs ~0.5 ms
 #: per node the process holds; GRACE_S is two periods).
 CHECK_S = 1.0
@@ -103,7 +110,7 @@ class DomainGuard:
         self._younger_seen = None  # monotonic time a claim of a younger run was last seen
         if run_id:
             self._claim_pub = node.create_publisher(String, CLAIM_TOPIC, LATCHED_QOS)
-            node.create_subscription(String, CLAIM_TOPIC, self._on_claim, LATCHED_QOS)
+            node.create_subscription(String, CLAIM_TOPIC, self._on_claim, CLAIMS_QOS)
             self._claim_pub.publish(String(data=json.dumps({
                 "run_id": run_id, "node": node.get_fully_qualified_name(), "pid": os.getpid(),
                 "host": socket.gethostname()})))
