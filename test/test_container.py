@@ -1,0 +1,45 @@
+"""The nodes' container: which nodes, and when a process of several nodes ends."""
+import os
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import pytest
+
+
+def test_node_names_are_checked_against_the_registry():
+    from crane_twin.nodes.container import NODE_CLASSES, parse_node_names
+    assert parse_node_names("simulator, recorder") == ["simulator", "recorder"]
+    for bad in ("", "simulator,bogus", "simulator,simulator", ","):
+        with pytest.raises(ValueError, match="give distinct names from simulator, recorder"):
+            parse_node_names(bad)
+    assert set(NODE_CLASSES) == {"simulator", "recorder", "comfort", "trajectory", "viewer"}
+
+
+def test_an_unknown_node_is_one_line_and_exit_2():
+    result = subprocess.run([sys.executable, "-m", "crane_twin.nodes.container", "simulator,nope", "--ros-args"],
+                            capture_output=True, text=True, timeout=60,
+                            env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("container: error: nodes 'simulator,nope'"), result.stderr
+
+
+def _node(has_end=False, finished=False, exit_code=0):
+    return SimpleNamespace(has_end=has_end, finished=finished, exit_code=exit_code)
+
+
+def test_a_process_runs_until_its_nodes_with_an_end_finished_or_one_failed():
+    from crane_twin.nodes.runtime import _running
+    # the run's four: the simulator and the recorder have an end; comfort and trajectory do not
+    sim, rec, comfort, traj = _node(True), _node(True), _node(), _node()
+    assert _running([sim, rec, comfort, traj])
+    sim.finished = True
+    assert _running([sim, rec, comfort, traj])        # the recorder is still recording
+    rec.finished = True
+    assert not _running([sim, rec, comfort, traj])    # both ends came: the others are shut down
+    # a node that fails ends the process at once
+    assert not _running([_node(True), _node(finished=True, exit_code=2)])
+    # nodes without an end (ros2 run comfort): until one finishes (only on failure) or a signal
+    assert _running([_node(), _node()])
+    assert not _running([_node(finished=True)])
