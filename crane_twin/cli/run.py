@@ -164,7 +164,7 @@ FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 """
 
 
-def child_env(logs: Path, real_time: bool = False) -> dict:
+def child_env(logs: Path) -> dict:
     """Environment of the nodes: localhost discovery, fast discovery and the
     Fast DDS publication mode (each unless the user set it).
 
@@ -359,7 +359,7 @@ def _run_nodes(args, staging, target, keep, ros, signals):
     overrides = node_overrides(args, staging)
     overrides["recorder"]["parameter_files"] = [str(base)] + [str(p.resolve()) for p in args.params]
     run_id = new_run_id()
-    env = child_env(staging / "logs", args.real_time)
+    env = child_env(staging / "logs")
     env["ROS_DOMAIN_ID"] = str(domain)
     timeout = args.timeout if args.timeout is not None else 120.0 + 10.0 * args.duration
     names = [n for n in NODES if n not in set(args.without)]

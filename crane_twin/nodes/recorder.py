@@ -195,7 +195,7 @@ class RecorderNode(Node):
         self._types = {}
         self._last = {}
         self._seen = set()
-        self._poller = Poller(self, self.poll_period_s, after=self._acknowledge, ready=lambda: self.guard.ready)
+        self._poller = Poller(self, self.poll_period_s, after=self._flush_tf, ready=lambda: self.guard.ready)
         #: Log time from the recorded /clock [ns] (None: the node's clock).
         self._clock_ns = 0 if self.log_time == "clock" and CLOCK in self.topic_list else None
         # /clock first: each pass takes it before the other topics, so their
@@ -204,11 +204,11 @@ class RecorderNode(Node):
             if topic in RUN_TOPICS:
                 self._subscribe(topic, RUN_TOPICS[topic])
         self.progress = ProgressPublisher(self)
-        # Every pass of the poller (which runs once the domain guard has settled):
-        # progress 0 the first time, held-back progress, and the end (linger_s after
-        # the last stamp), which needs no message to arrive.
-        self._announced = False
-        self._poller.every_pass += [self._announce, self.progress.flush, self._check_done]
+        # Every pass of the poller (which runs once the domain guard has settled): the
+        # progress (0 at first, which the simulator waits for; a held-back value once
+        # the minimum interval allows) and the end (linger_s after the last stamp),
+        # which needs no message to arrive.
+        self._poller.every_pass += [self._acknowledge, self._check_done]
         # Rare: topics whose publishers appear late; every executor wake-up costs
         # ~0.5 ms of CPU per node of the process.
         self.create_timer(DISCOVER_S, self._locked(self._discover), clock=self._wall)
@@ -242,7 +242,6 @@ class RecorderNode(Node):
                 wanted = topic in pending or (self.discover and not self._exclude.search(topic))
                 if wanted and topic not in self._subs and types:
                     self._subscribe(topic, types[0])
-        self._check_done()
 
     def _subscribe(self, topic, type_name):
         latched = topic in LATCHED_TOPICS
@@ -312,16 +311,13 @@ class RecorderNode(Node):
                 values.append(0)
         return min(values) if values else 0
 
-    def _announce(self):
-        if not self._announced:
-            self.progress.publish(0)
-            self._announced = True
+    def _flush_tf(self):
+        """After a pass that took messages: their /tf, before the pass acknowledges them."""
+        if self._tf is not None:
+            self._tf.flush()
 
     def _acknowledge(self):
-        if self._tf is not None:
-            self._tf.flush()  # before the progress: what is acknowledged is in the bag, /tf included
         self.progress.publish(self._progress_ns())
-        self._announced = True  # (progress 0 after this would step back)
 
     def _check_done(self):
         if self.end_time_s <= 0 or self.finished:

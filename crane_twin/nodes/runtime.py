@@ -88,7 +88,7 @@ def _spin_once(executor, timeout_sec):
 def _running(nodes) -> bool:
     """Spin on? Until a node failed, or every node with an end of its own (``has_end``) finished, or,
     where none has one, until a node finished (without an end, a node finishes only on failure)."""
-    if any(getattr(n, "finished", False) and getattr(n, "exit_code", 0) for n in nodes):
+    if any(getattr(n, "finished", False) and getattr(n, "exit_code", 0) for n in nodes):  # a failure
         return False
     ending = [n for n in nodes if getattr(n, "has_end", False)]
     if ending:
@@ -149,10 +149,7 @@ def run_nodes(factories, label, args=None) -> int:
             except NodeFailure as failure:
                 name = failure.name
                 raise failure.error from None
-        failed = [n for n, node in nodes.items() if getattr(node, "finished", False) and getattr(node, "exit_code", 0)]
-        codes = [int(getattr(node, "exit_code", 0)) for node in nodes.values()]
-        code = max(codes, key=abs) if codes else 0
-        name = failed[0] if failed else name
+        code = max((int(getattr(node, "exit_code", 0)) for node in nodes.values()), key=abs)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
         if len(nodes) < len(factories):
@@ -204,7 +201,7 @@ def run_nodes(factories, label, args=None) -> int:
     if nodes:
         use = resource.getrusage(resource.RUSAGE_SELF)
         # One line for `crane-twin run`'s logs: where the machine's time went.
-        threads = "".join(f", {name} {cpu:.2f}" for name, cpu in THREAD_CPU_S.items())
+        threads = "".join(f", {thread} {cpu:.2f}" for thread, cpu in THREAD_CPU_S.items())
         print(f"[{label}] exit {code}: {time.monotonic() - wall0:.2f} s wall, {use.ru_utime:.2f} s user + "
               f"{use.ru_stime:.2f} s system CPU (all threads; CPU-s of the main thread "
               f"{time.thread_time():.2f}{threads})", file=sys.stderr, flush=True)
