@@ -46,7 +46,7 @@ EXIT_LINE = re.compile(r"\[([\w+]+)\] exit (-?\d+): ([\d.]+) s wall, ([\d.]+) s 
 LOG_TIME = re.compile(r"\[(\d+\.\d+)\] \[simulator\]: consumers matched, integrating")
 
 CONTROLLER = r'''
-import json, signal, sys, time
+import json, resource, signal, sys, time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import Imu, JointState
@@ -67,8 +67,9 @@ try:
 except (KeyboardInterrupt, ExternalShutdownException):
     pass
 finally:
+    r = resource.getrusage(resource.RUSAGE_SELF)
     with open(out, "w") as f:
-        json.dump(stamps, f)
+        json.dump(dict(stamps, cpu_s=r.ru_utime + r.ru_stime), f)
     node.destroy_node()
     rclpy.try_shutdown()
 '''
@@ -177,7 +178,8 @@ def run_real_time(tree, case, duration, out, domain, busy=None):
     imu = share_per_second(got["imu"], 1000.0, t0 + 0.5, t1)
     js = share_per_second(got["joint_states"], 100.0, t0 + 0.5, t1)
     return {"wall_s": wall, "cpu_s": cpu, "lag": stats["lag"], "nodes": node_cpu(out / "logs"),
-            "imu": imu, "joint_states": js, "received": {k: len(v) for k, v in got.items()},
+            "imu": imu, "joint_states": js, "received": {k: len(got[k]) for k in ("imu", "joint_states")},
+            "controller_cpu_s": got["cpu_s"],
             "published": stats["published"], "refused": "refused" in logs_text(out / "logs")}
 
 
@@ -274,7 +276,8 @@ def print_real_time(results, cols, args):
                   f"{fmt(r['joint_states'][1] and 100 * r['joint_states'][1], '.1f'):<6s} %"
                   + ("  (SCHED_FIFO refused)" if r["refused"] else ""))
             print(f"{'':22s} received {r['received']} of published {r['published']}; nodes' CPU [s] "
-                  + ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["nodes"].items())))
+                  + ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["nodes"].items()))
+                  + f"; the controller's CPU {r['controller_cpu_s']:.2f} s")
 
 
 def _median(values):

@@ -18,6 +18,7 @@ Pinocchio keeps one algorithm per file:
 ``integrator.hpp`` RK4 over a block of steps
 ``decimate.hpp``   the anti-alias decimator's second-order sections
 ``setpoints.hpp``  quintic Hermite setpoints from trajectory knots
+``messages.hpp``   serialized messages of one fixed layout from arrays
 ``bindings.cpp``   the Python module ``crane_twin._core``
 =================  ==========================================================
 
@@ -38,6 +39,7 @@ try:
         energy,
         evaluate_knots,
         evaluate_state,
+        fill_messages,
         frames,
         kinematics_and_bias,
         lugre_advance,
@@ -52,5 +54,5 @@ except ImportError as exc:  # the extension is not built (a fresh checkout on PY
                       "`pip install -e .` or `python setup.py build_ext --inplace`") from None
 
 __all__ = ["BUILD_ID", "STATE_SIZE", "Data", "Model", "advance_block", "dynamics", "energy", "evaluate_knots",
-           "evaluate_state", "frames", "kinematics_and_bias", "lugre_advance", "lugre_stage", "prescribed_motion",
-           "quaternion", "sos_decimate", "spring_pulled_mass"]
+           "evaluate_state", "fill_messages", "frames", "kinematics_and_bias", "lugre_advance", "lugre_stage",
+           "prescribed_motion", "quaternion", "sos_decimate", "spring_pulled_mass"]

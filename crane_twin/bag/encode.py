@@ -34,6 +34,8 @@ import struct
 
 import numpy as np
 
+from crane_twin.kernels import fill_messages
+
 __all__ = ["CdrBuilder", "TemplateBuilder", "MessageTemplate", "TFEncoder", "string_cdr",
            "stamped_float64_template", "joint_state_template", "clock_template", "TF_MESSAGE", "STRING"]
 
@@ -165,13 +167,17 @@ class MessageTemplate:
     """
 
     def __init__(self, template: bytes, stamp_at, runs, padding=()):
-        self.template = np.frombuffer(template, dtype=np.uint8)
+        self._bytes = bytes(template)
+        self.template = np.frombuffer(self._bytes, dtype=np.uint8)
         self.size = self.template.size
         self._stamp_at = tuple(int(a) for a in stamp_at)
         self._runs = tuple((int(a), int(c)) for a, c in runs)
         self.padding = tuple(padding)
         #: Number of float64 columns :meth:`encode` takes.
         self.width = sum(c for _, c in self._runs)
+        # The kernel's arguments, laid out once.
+        self._stamp_array = np.asarray(self._stamp_at, dtype=np.int64)
+        self._run_array = np.asarray(self._runs, dtype=np.int64).reshape(-1, 2)
 
     def encode(self, stamps_ns, values=None) -> list[bytes]:
         """N serialized messages.
@@ -180,35 +186,39 @@ class MessageTemplate:
         ----------
         stamps_ns : int (N,)
             The stamp of message i [ns], >= 0.
-        values : float (N, width), optional
+        values : float (N, width) or sequence of float (N, k), optional
             The varying float64 of message i, run after run (none: a
-            template without runs).
+            template without runs). A sequence is read as its arrays'
+            columns side by side (views of any strides, no copy), so
+            ``[orientation, angular_velocity, acceleration]`` needs no
+            ``np.hstack``.
         """
-        # Few numpy calls: a block's streams are 1-20 messages each, so the
-        # fixed cost per call decides (~8 µs, where divmod, any and one
-        # tobytes per row took ~20).
+        # One compiled call (kernels.fill_messages, ~1 µs + 0.1 µs a
+        # message): a block's streams are 1-20 messages each, and numpy's
+        # fixed cost per call (a dozen calls, ~23 µs a stream in real time)
+        # was a fifth of the simulator's block.
         stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
         n = stamps.size
-        if n and stamps.min() < 0:
-            raise ValueError("stamps must be >= 0 ns")
-        out = np.empty((n, self.size), dtype=np.uint8)
-        out[:] = self.template
-        if self._stamp_at:
-            stamp_words = np.empty((n, 2), dtype="<u4")
-            sec = stamps // NS
-            stamp_words[:, 0] = sec            # int32 sec >= 0: the same bits as uint32
-            stamp_words[:, 1] = stamps - sec * NS
-            stamp_bytes = stamp_words.view(np.uint8)
-            for at in self._stamp_at:
-                out[:, at:at + 8] = stamp_bytes
-        if self._runs:
-            v = np.ascontiguousarray(values, dtype="<f8").reshape(n, self.width).view(np.uint8)
-            col = 0
-            for at, count in self._runs:
-                out[:, at:at + 8 * count] = v[:, col:col + 8 * count]
-                col += 8 * count
-        flat, size = out.tobytes(), self.size
-        return [flat[i:i + size] for i in range(0, n * size, size)]
+        if n == 0:
+            return []
+        if values is None:
+            columns = () if not self._runs else (np.empty((n, 0)),)
+        elif isinstance(values, np.ndarray):
+            columns = (_float64_2d(values, n, self.width),)
+        else:
+            columns = [_float64_2d(v, n, None) for v in values]
+        try:
+            return fill_messages(self._bytes, self._stamp_array, self._run_array, stamps, columns)
+        except ValueError as error:
+            raise ValueError(f"cannot encode {n} messages of this template: {error}") from None
+
+
+def _float64_2d(values, n: int, width: int | None) -> np.ndarray:
+    """``values`` as a float64 array of n rows (a copy only if it is not one already)."""
+    v = np.asarray(values, dtype=np.float64)
+    if width is not None or v.ndim != 2:
+        v = v.reshape(n, -1 if width is None else width)
+    return v
 
 
 def stamped_float64_template(frame_id: str, fields) -> MessageTemplate:

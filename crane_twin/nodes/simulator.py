@@ -428,15 +428,17 @@ class SimulatorNode(Node):
         Serialized a stream at a time from the block's arrays; published in
         the order the messages had when each was built on its own.
         """
-        imu = [self._imu_templates[loc].encode(b.accel_time_ns, np.hstack(
-                   [b.orientation[loc], b.angular_velocity[loc], b.acceleration[loc]]))
+        # Values go to the encoder as column blocks (views of the block's arrays), not stacked.
+        imu = [self._imu_templates[loc].encode(b.accel_time_ns, (b.orientation[loc], b.angular_velocity[loc],
+                                                                 b.acceleration[loc]))
                for loc, _ in self._imu]
         self.published["imu"] += publish_serialized([pub for _, pub in self._imu], imu)
         self.published["joint_states"] += publish_encoded(self._joint_pub, self._joint_template, b.joint_time_ns,
-                                                          np.hstack([b.q, b.qd, b.effort]))
-        for j, (pub, template) in enumerate(self._loads):
-            self.published["loads"] += publish_encoded(pub, template, b.loads_time_ns,
-                                                       np.hstack([b.force[:, j], b.moment[:, j]]))
+                                                          (b.q, b.qd, b.effort))
+        if len(b.loads_time_ns):  # 200 Hz: most 2 ms blocks have none
+            for j, (pub, template) in enumerate(self._loads):
+                self.published["loads"] += publish_encoded(pub, template, b.loads_time_ns,
+                                                           (b.force[:, j], b.moment[:, j]))
         self.visuals.publish(b)
         self._publish_clock(b.end_ns)
 

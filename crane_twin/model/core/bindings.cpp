@@ -7,12 +7,14 @@
 
 #include <cstdint>
 #include <initializer_list>
+#include <vector>
 #include <string>
 
 #include "decimate.hpp"
 #include "dynamics.hpp"
 #include "integrator.hpp"
 #include "kinematics.hpp"
+#include "messages.hpp"
 #include "model.hpp"
 #include "outputs.hpp"
 #include "setpoints.hpp"
@@ -305,4 +307,55 @@ PYBIND11_MODULE(_core, mod) {
                        out(vel, "vel", {te[0], pe[1]}), out(acc, "acc", {te[0], pe[1]}));
       },
       "Setpoints pos, vel, acc (m, drives) at times t_ns [ns] from knots kt [ns], kp, kv, ka.");
+  mod.def(
+      "fill_messages",
+      [](py::bytes tmpl, py::object stamp_at, py::object runs, py::object stamps, py::sequence values) {
+        char* tp;
+        py::ssize_t size;
+        if (PyBytes_AsStringAndSize(tmpl.ptr(), &tp, &size) != 0) throw py::error_already_set();
+        py::ssize_t se[1], re[2], ne[1];
+        const std::int64_t* sa = buffer<std::int64_t>(stamp_at, "stamp_at", {-1}, false, se);
+        const std::int64_t* ru = buffer<std::int64_t>(runs, "runs", {-1, 2}, false, re);
+        const std::int64_t* st = buffer<std::int64_t>(stamps, "stamps", {-1}, false, ne);
+        for (py::ssize_t s = 0; s < se[0]; ++s)
+          if (sa[s] < 0 || sa[s] + 8 > size) throw py::value_error("stamp_at: offset outside the template");
+        py::ssize_t width = 0;
+        for (py::ssize_t r = 0; r < re[0]; ++r) {
+          if (ru[2 * r] < 0 || ru[2 * r + 1] < 0 || ru[2 * r] + 8 * ru[2 * r + 1] > size)
+            throw py::value_error("runs: a run outside the template");
+          width += ru[2 * r + 1];
+        }
+        const py::ssize_t n = ne[0];
+        for (py::ssize_t i = 0; i < n; ++i)
+          if (st[i] < 0) throw py::value_error("stamps must be >= 0 ns");
+        // The column blocks: float64 (n, w) arrays of any strides (views of the block's arrays).
+        std::vector<ValueColumns> blocks;
+        std::vector<py::array> keep;
+        py::ssize_t total = 0;
+        for (py::handle item : values) {
+          py::array a = py::reinterpret_borrow<py::array>(item);
+          if (!py::isinstance<py::array_t<double>>(item) || a.ndim() != 2 || a.shape(0) != n)
+            throw py::value_error("values: expected float64 arrays of shape (" + std::to_string(n) + ", k)");
+          if (a.shape(1) == 0) continue;
+          keep.push_back(a);
+          blocks.push_back({static_cast<const double*>(a.data()), a.shape(1), a.strides(0) / 8, a.strides(1) / 8});
+          total += a.shape(1);
+        }
+        if (total != width)
+          throw py::value_error("values: " + std::to_string(total) + " columns, the template takes " +
+                                std::to_string(width));
+        py::list out(n);
+        const unsigned char* t = reinterpret_cast<const unsigned char*>(tp);
+        for (py::ssize_t i = 0; i < n; ++i) {
+          PyObject* b = PyBytes_FromStringAndSize(nullptr, size);
+          if (!b) throw py::error_already_set();
+          fill_message(reinterpret_cast<unsigned char*>(PyBytes_AS_STRING(b)), t, std::size_t(size), sa,
+                       std::size_t(se[0]), ru, std::size_t(re[0]), st[i], blocks.data(), blocks.size(), i);
+          PyList_SET_ITEM(out.ptr(), i, b);
+        }
+        return out;
+      },
+      py::arg("template"), py::arg("stamp_at"), py::arg("runs"), py::arg("stamps"), py::arg("values"),
+      "N serialized messages (list of bytes): template with stamps [ns] (N,) at stamp_at (int64) and the "
+      "float64 columns of values (arrays (N, k) of any strides, in order) in runs (int64 (r, 2): offset, count).");
 }
