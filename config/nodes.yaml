@@ -25,6 +25,7 @@ simulator:
     lockstep: false              # true: wait for a controller's answer to every joint state (docs/ros.md)
     lockstep_timeout_s: 10.0     # lock-step: longest wait for one answer [s of wall time]
     consumers: [recorder, comfort]
+    wait_for_nodes: [""]         # e.g. [my_controller]: start once it subscribes (matched) to a stream
     flow_window_s: 0.0           # 0 = automatic: 0.2 s (fast), 1.0 s (real time)
     stall_timeout_s: 30.0
     orientation_variance: 0.0

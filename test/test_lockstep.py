@@ -243,3 +243,51 @@ def test_sigint_during_a_lockstep_wait_leaves_a_finished_bag(tmp_path):
     assert inspect_bag(tmp_path / "run.mcap").finished
     assert len(raw(tmp_path / "run.mcap", "/crane/joint_states")) == 1
     assert f"kept what it wrote in {tmp_path}: run.mcap: finished MCAP" in err
+
+
+# ---------------------------------------------------------------- real time: a named listener hears the first block
+LISTENER = r'''
+import sys, time, rclpy
+from sensor_msgs.msg import Imu
+rclpy.init()
+node = rclpy.create_node("late_listener")
+stamps = []
+node.create_subscription(Imu, "/crane/seat/imu", lambda m: stamps.append(m.header.stamp.nanosec), 1000)
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end and len(stamps) < 100:
+    rclpy.spin_once(node, timeout_sec=0.05)
+print(min(stamps) if stamps else -1, len(stamps), flush=True)
+'''
+
+
+@pytest.mark.wallclock
+def test_a_node_waited_for_hears_the_first_block_and_one_never_started_is_named(tmp_path):
+    """``--wait-for NODE``: the run integrates only once NODE's subscription is matched, so a
+    listener started 2 s after the run still receives the first seat Imu (t = 1 ms); a node that
+    never comes ends the run with exit 2 and one line naming it."""
+    out = tmp_path / "run"
+    run = subprocess.Popen([sys.executable, "-c", CLI, "run", "--case", CASE, "--duration", "1.2", "--quiet",
+                            "--real-time", "--wait-for", "late_listener", "--out", str(out)],
+                           env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(2.0)
+    listener = subprocess.run([sys.executable, "-c", LISTENER, "30"], env=dict(os.environ), capture_output=True,
+                              text=True, timeout=60)
+    log, _ = run.communicate(timeout=120)
+    assert run.returncode == 0, log
+    first_ns, count = (int(x) for x in listener.stdout.split())
+    assert first_ns == 1 * MS and count == 100, listener.stdout + listener.stderr
+
+    params = tmp_path / "short.yaml"
+    params.write_text("simulator:\n  ros__parameters:\n    setpoint_timeout_s: 2.0\n")
+    gone = subprocess.run([sys.executable, "-c", CLI, "run", "--case", CASE, "--duration", "0.3", "--quiet",
+                           "--wait-for", "never_started", "--params", str(params), "--out", str(tmp_path / "r2")],
+                          env=dict(os.environ), capture_output=True, text=True, timeout=120)
+    assert gone.returncode == 2, gone.stdout + gone.stderr
+    assert "a subscription of never_started on one of" in gone.stderr and "wait_for_nodes" in gone.stderr
+    assert "Traceback" not in gone.stderr
+
+
+def test_wait_for_takes_node_names_only(tmp_path):
+    bad = subprocess.run([sys.executable, "-c", CLI, "run", "--wait-for", "my/controller", "--out",
+                          str(tmp_path / "r")], env=dict(os.environ), capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "not a ROS node name" in bad.stderr and "Traceback" not in bad.stderr

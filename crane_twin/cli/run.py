@@ -36,6 +36,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -91,6 +92,10 @@ def add_arguments(parser):
                              "stamped >= t (or zero), so the run is reproducible (docs/ros.md, Lock-step)")
     parser.add_argument("--lockstep-timeout", type=number("lockstep_timeout"), default=10.0, metavar="S",
                         help="--lockstep: longest wait for one answer [s of wall time] (default 10)")
+    parser.add_argument("--wait-for", action="append", default=[], metavar="NODE",
+                        help="a node (e.g. your controller) that must subscribe to one of the simulator's topics, "
+                             "matched by DDS, before the simulator integrates, so it hears the run from the first "
+                             "block (repeatable; the simulator's wait_for_nodes)")
     parser.add_argument("--config", type=Path, default=None, help="crane parameter file (config/crane.yaml format)")
     parser.add_argument("--params", type=Path, action="append", default=[],
                         help="extra ROS parameter file (node_name: ros__parameters: ...), after config/nodes.yaml")
@@ -135,6 +140,7 @@ def node_overrides(args, out: Path) -> dict:
         "simulator": {**common, "duration_s": float(args.duration), "real_time": bool(args.real_time),
                       "wait_for_setpoints": "trajectory" not in without,
                       "lockstep": bool(args.lockstep), "lockstep_timeout_s": float(args.lockstep_timeout),
+                      "wait_for_nodes": list(args.wait_for) or [""],
                       "lag_file": str(out / "logs" / "simulator_stats.json")},
         "trajectory": dict(common),
         "comfort": {"duration_s": float(args.duration), "report_file": str(out / "report.json")},
@@ -271,6 +277,10 @@ def _check(args):
     if args.lockstep and args.real_time:
         raise ConfigError("--lockstep and --real-time exclude each other: lock-step paces simulation time to "
                           "the controller's answers, --real-time to the wall clock")
+    for name in args.wait_for:
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+            raise ConfigError(f"--wait-for {name!r}: not a ROS node name (letters, digits and _, not starting "
+                              "with a digit; the node's name without its namespace)")
     if args.config is not None:
         from crane_twin.model.parameters import default_config_path, load_parameters
         if not args.config.is_file():

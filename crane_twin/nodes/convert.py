@@ -182,7 +182,13 @@ def publish_encoded(publisher, template: MessageTemplate, stamps_ns, values=None
     """
     if len(stamps_ns) == 0:
         return 0
-    return publish_serialized([publisher], [template.encode(stamps_ns, values)])
+    messages = template.encode(stamps_ns, values)
+    handle = publisher.handle
+    with handle:  # what publish_serialized does, without its ExitStack for one publisher
+        send = handle.publish_raw
+        for message in messages:
+            send(message)
+    return len(messages)
 
 
 def publish_serialized(publishers, streams) -> int:

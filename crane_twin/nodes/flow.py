@@ -217,6 +217,26 @@ def publishers_matched(node, publishers, consumers) -> bool:
     return True
 
 
+def unheard_listeners(node, publishers, names) -> str | None:
+    """What the nodes ``names`` still lack before they may hear the first block; None once ready.
+
+    Each must have, in the graph, a subscription on the topic of one of
+    ``publishers`` at least, and every such subscription must be matched
+    (:func:`publishers_matched`): a node not yet discovered has no
+    subscription to wait for, so an empty graph would otherwise let the
+    run start before it.
+    """
+    absent = [name for name in names
+              if not any(info.node_name == name for pub in publishers
+                         for info in node.get_subscriptions_info_by_topic(pub.topic_name))]
+    if absent:
+        topics = ", ".join(sorted({pub.topic_name for pub in publishers}))
+        return f"a subscription of {', '.join(absent)} on one of {topics}"
+    if not publishers_matched(node, publishers, names):
+        return f"DDS matching of the subscriptions of {', '.join(names)}"
+    return None
+
+
 class PolledGroup(CallbackGroup):
     """A callback group the executor never runs: its subscriptions stay out of
     the wait set (``Executor.can_execute`` asks the group) and a :class:`Poller`

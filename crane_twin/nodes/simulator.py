@@ -64,7 +64,7 @@ from crane_twin.nodes.convert import (
     trajectory_knots,
     wrench_template,
 )
-from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched
+from crane_twin.nodes.flow import NodeThread, ProgressGate, publishers_matched, unheard_listeners
 from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
@@ -107,6 +107,10 @@ RETRY_S = 0.001
 #: up to one block after a publication, so 2 ms keeps |sim - wall| well
 #: inside 5 ms; a shorter block costs more CPU per simulated second.
 REAL_TIME_BLOCK_STEPS = 20
+#: In real time the consumers' acknowledgements are taken once per 10 ms of simulation time
+#: rather than before every 2 ms block (a take per consumer, ~40 µs of a block's ~0.8 ms):
+#: the flow window they serve is 1 s. A blocked step takes them at every retry.
+REAL_TIME_GATE_POLL_NS = 10_000_000
 #: SCHED_FIFO priority of the real-time pacing thread (ros2_control's
 #: controller manager uses 50 likewise, and likewise only warns if refused).
 REAL_TIME_PRIORITY = 50
@@ -152,6 +156,10 @@ class SimulatorNode(Node):
         self.consumers = list(ps.declare("consumers", ["recorder", "comfort"], "node names whose "
                                          "/crane/_progress/<name> acknowledgements throttle the simulator; "
                                          "empty: no flow control"))
+        self.wait_for_nodes = [n for n in ps.declare(
+            "wait_for_nodes", [""], "node names (e.g. your controller) that must subscribe to one of the "
+            "simulator's streams, matched by DDS, before it integrates, so they hear the run from its "
+            "first block; empty: none") if n]
         self.flow_window_s = ps.declare("flow_window_s", 0.0, "how far the simulator may run ahead of "
                                         "its slowest consumer [s of simulation time]; 0: automatic "
                                         f"({FAST_FLOW_WINDOW_S:g} s as fast as possible, "
@@ -249,7 +257,8 @@ class SimulatorNode(Node):
             f"{self.joint_rate_hz} Hz, clock {self.clock_rate_hz} Hz, "
             f"{'real time' if self.real_time else 'lock-step' if lockstep else 'as fast as possible'}; waiting for "
             f"{'setpoints and ' if self.wait_for_setpoints else 'a controller and ' if lockstep else ''}"
-            f"consumers {self.consumers}")
+            f"consumers {self.consumers}"
+            + (f" and the subscriptions of {self.wait_for_nodes}" if self.wait_for_nodes else ""))
 
     # ------------------------------------------------------------ inputs
     def _on_setpoints(self, msg):
@@ -293,12 +302,15 @@ class SimulatorNode(Node):
         if self.state == "waiting":
             self.gate.poll()
             controller = self.lockstep.missing() if self.lockstep is not None else None
+            listeners = unheard_listeners(self, self._streams, self.wait_for_nodes) if self.wait_for_nodes else None
             ready = (self.guard.ready and (self.have_setpoints or not self.wait_for_setpoints)
-                     and self._consumers_matched() and controller is None)
+                     and self._consumers_matched() and controller is None and listeners is None)
             if ready:
                 self._start()
             elif now - self._t_created > self.setpoint_timeout_s:
                 missing = [controller] if controller else []
+                if listeners:
+                    missing.append(f"{listeners} (wait_for_nodes; start them, or leave them out)")
                 if self.wait_for_setpoints and not self.have_setpoints:
                     missing.append("a trajectory on /crane/drive_setpoints (start the trajectory node, or "
                                    "set wait_for_setpoints:=false to start holding the first setpoint)")
@@ -351,20 +363,26 @@ class SimulatorNode(Node):
         ``RETRY_S``: one short sleep costs ~0.06 ms of CPU, one
         wake-up of rclpy's executor per acknowledgement ~0.5 ms.
         """
+        poll_every_ns = 0
         if self.real_time:
             self._raise_priority()
+            poll_every_ns = REAL_TIME_GATE_POLL_NS
+        next_poll_ns = 0
         while self.state == "running" and not self._stop.is_set():
             if self.real_time:
                 delay = self._t0 + self.stream.time_ns - time.monotonic_ns()
                 if delay > 0 and self._stop.wait(delay / NS):
                     return
             # Late (real time): the next block at once, block by block until caught up.
-            self.gate.poll()
+            if self.stream.time_ns >= next_poll_ns:
+                self.gate.poll()
+                next_poll_ns = self.stream.time_ns + poll_every_ns
             if self.lockstep is not None and not self.lockstep.wait(self.stream.time_ns, self._stop):
                 return
             with self._lock:
                 advanced = self._one_block()
             if not advanced and self.state == "running":
+                next_poll_ns = 0
                 self._stop.wait(RETRY_S)  # a consumer is behind: look again shortly
         while self.state == "finishing" and not self._stop.is_set():
             self.gate.poll()
