@@ -25,7 +25,9 @@ alternating, with the ratios):
   ``/crane/joint_states``: the run's own lag report (|sim - wall| p50 / p99
   / max) and what the controller received, as a share of the published
   rates (1 kHz, 100 Hz) per whole wall second of the integration phase
-  (worst second and median).
+  (worst second and median), and its CPU. A checkout with ``--wait-for``
+  is run with ``--wait-for bench_controller``, so the run starts once the
+  controller's subscriptions are matched.
 """
 import argparse
 import json
@@ -160,8 +162,12 @@ def run_real_time(tree, case, duration, out, domain, busy=None):
     controller.stdout.readline()  # "ready"
     hog = busy_process(busy) if busy is not None else None
     try:
+        # A tree that has --wait-for starts integrating once the controller is matched.
+        wait = (["--wait-for", "bench_controller"] if "--wait-for" in (Path(tree) / "crane_twin" / "cli" / "run.py")
+                .read_text() else [])
         wall, cpu, _ = timed([sys.executable, "-c", CLI, "run", "--case", case, "--out", str(out), "--duration",
-                              str(duration), "--quiet", "--real-time", "--domain-id", str(domain)], env, cwd=tree)
+                              str(duration), "--quiet", "--real-time", "--domain-id", str(domain), *wait], env,
+                             cwd=tree)
     finally:
         if hog is not None:
             hog.kill()
