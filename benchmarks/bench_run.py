@@ -1,7 +1,7 @@
 """Benchmark of ``crane-twin run`` against ``crane-twin simulate``: CPU, wall time, start-up, real time.
 
     .venv/bin/python benchmarks/bench_run.py [--duration 14] [--real-time-duration 14] [--case D1-F2-d20-F]
-                                             [--repeat 2] [--baseline /path/to/other/checkout]
+                                             [--repeat 2] [--real-time-repeat 1] [--baseline /path/to/other/checkout]
 
 One invocation prints, for this checkout (and, with ``--baseline``, for
 another checkout run through ``PYTHONPATH`` in the same session, rounds
@@ -200,6 +200,8 @@ def main():
     parser.add_argument("--real-time-duration", type=float, default=14.0,
                         help="simulated time of each --real-time run [s]; 0 skips them")
     parser.add_argument("--repeat", type=int, default=2, help="rounds of the CPU measurement (0: none)")
+    parser.add_argument("--real-time-repeat", type=int, default=1,
+                        help="rounds of the --real-time runs (idle, busy core), trees alternating")
     parser.add_argument("--baseline", type=Path, help="another checkout of crane_twin to measure beside this one")
     parser.add_argument("--busy-unpinned", action="store_true", help="do not pin the busy loop to one CPU")
     parser.add_argument("--domain-id", type=int, default=None,
@@ -222,11 +224,14 @@ def main():
                 results[name]["simulate"].append(simulate_cpu(tree, args.case, args.duration, tmp / f"{name}-sim{r}"))
                 results[name]["run"].append(run_fast(tree, args.case, args.duration, tmp / f"{name}-run{r}"))
         if args.real_time_duration > 0:
-            for label, busy in (("idle", None), ("busy core", not args.busy_unpinned)):
-                for name, tree in trees.items():
-                    results[name]["rt"][label] = run_real_time(tree, args.case, args.real_time_duration,
-                                                               tmp / f"{name}-rt-{label.replace(' ', '')}",
-                                                               domain, busy)
+            for k in range(args.real_time_repeat):
+                for label, busy in (("idle", None), ("busy core", not args.busy_unpinned)):
+                    if args.real_time_repeat > 1:
+                        label = f"{label} {k + 1}"
+                    for name, tree in trees.items():
+                        results[name]["rt"][label] = run_real_time(tree, args.case, args.real_time_duration,
+                                                                   tmp / f"{name}-rt-{label.replace(' ', '')}",
+                                                                   domain, busy)
 
     d = args.duration
     print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, Python "
@@ -285,6 +290,21 @@ def print_real_time(results, cols, args):
                   + ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["nodes"].items()))
                   + f"; the controller's CPU {r['controller_cpu_s']:.2f} s")
 
+    if args.real_time_repeat > 1:
+        print(f"\nmedians over {args.real_time_repeat} rounds (range):")
+        for c in cols:
+            for cond in ("idle", "busy core"):
+                runs = [r for label, r in results[c]["rt"].items() if label.startswith(cond)]
+                def spread(values, spec=".2f"):
+                    values = [v for v in values if v is not None]
+                    return (f"{statistics.median(values):{spec}} ({min(values):{spec}}-{max(values):{spec}})"
+                            if values else "-")
+                print(f"  {c + ', ' + cond:18s} p99 {spread([r['lag']['p99_ms'] for r in runs])} ms, "
+                      f"max {spread([r['lag']['max_ms'] for r in runs])} ms, Imu worst second "
+                      f"{spread([r['imu'][0] and 100 * r['imu'][0] for r in runs], '.1f')} %, joints worst "
+                      f"{spread([r['joint_states'][0] and 100 * r['joint_states'][0] for r in runs], '.1f')} %, "
+                      f"the twin {spread([sum(r['nodes'].values()) / args.real_time_duration for r in runs], '.3f')} "
+                      f"CPU-s/s, the controller {spread([r['controller_cpu_s'] / args.real_time_duration for r in runs], '.3f')}")
 
 def _median(values):
     values = [v for v in values if v is not None]

@@ -107,10 +107,13 @@ RETRY_S = 0.001
 #: up to one block after a publication, so 2 ms keeps |sim - wall| well
 #: inside 5 ms; a shorter block costs more CPU per simulated second.
 REAL_TIME_BLOCK_STEPS = 20
-#: In real time the consumers' acknowledgements are taken once per 10 ms of simulation time
-#: rather than before every 2 ms block (a take per consumer, ~40 µs of a block's ~0.8 ms):
-#: the flow window they serve is 1 s. A blocked step takes them at every retry.
-REAL_TIME_GATE_POLL_NS = 10_000_000
+#: In real time the consumers' acknowledgements are taken once per 50 ms of simulation time
+#: rather than before every 2 ms block (a take per consumer, ~120 µs of CPU per look, against
+#: a block's ~0.9 ms): the flow window they serve is 1 s. A blocked step takes them at every retry.
+REAL_TIME_GATE_POLL_NS = 50_000_000
+#: Longest sleep of the pacing thread before it looks at its stop flag [s]: a block is due
+#: within 2 ms, so this only bounds a stop during a long wait (the start).
+PACING_SLEEP_MAX_S = 0.05
 #: SCHED_FIFO priority of the real-time pacing thread (ros2_control's
 #: controller manager uses 50 likewise, and likewise only warns if refused).
 REAL_TIME_PRIORITY = 50
@@ -370,9 +373,16 @@ class SimulatorNode(Node):
         next_poll_ns = 0
         while self.state == "running" and not self._stop.is_set():
             if self.real_time:
+                # time.sleep, not the stop event's wait: the event's timed wait
+                # builds a lock and a condition per call, ~60 µs of CPU per block
+                # against ~5; the flag is looked at once the block is due.
                 delay = self._t0 + self.stream.time_ns - time.monotonic_ns()
-                if delay > 0 and self._stop.wait(delay / NS):
-                    return
+                if delay > 0:
+                    time.sleep(min(delay / NS, PACING_SLEEP_MAX_S))
+                    if self._stop.is_set():
+                        return
+                    if delay / NS > PACING_SLEEP_MAX_S:
+                        continue
             # Late (real time): the next block at once, block by block until caught up.
             if self.stream.time_ns >= next_poll_ns:
                 self.gate.poll()
