@@ -161,6 +161,7 @@ def run_real_time(tree, case, duration, out, domain, busy=None):
                                   stdout=subprocess.PIPE, text=True)
     controller.stdout.readline()  # "ready"
     hog = busy_process(busy) if busy is not None else None
+    cpu0 = cpu_times()
     try:
         # A tree that has --wait-for starts integrating once the controller is matched.
         wait = (["--wait-for", "bench_controller"] if "--wait-for" in (Path(tree) / "crane_twin" / "cli" / "run.py")
@@ -185,8 +186,24 @@ def run_real_time(tree, case, duration, out, domain, busy=None):
     js = share_per_second(got["joint_states"], 100.0, t0 + 0.5, t1)
     return {"wall_s": wall, "cpu_s": cpu, "lag": stats["lag"], "nodes": node_cpu(out / "logs"),
             "imu": imu, "joint_states": js, "received": {k: len(got[k]) for k in ("imu", "joint_states")},
-            "controller_cpu_s": got["cpu_s"],
+            "controller_cpu_s": got["cpu_s"], "steal": steal_share(cpu0, cpu_times()),
             "published": stats["published"], "refused": "refused" in logs_text(out / "logs")}
+
+
+def cpu_times():
+    """(total, steal) jiffies of all CPUs from /proc/stat (Linux); None elsewhere."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return sum(fields[:8]), fields[7]
+
+
+def steal_share(before, after):
+    """Share of the CPUs' time the hypervisor gave to others (steal) between two :func:`cpu_times`."""
+    if before is None or after is None or after[0] == before[0]:
+        return None
+    return (after[1] - before[1]) / (after[0] - before[0])
 
 
 def fmt(x, spec=".2f"):
@@ -215,6 +232,7 @@ def main():
     domain = args.domain_id if args.domain_id is not None else 20 + os.getpid() % 80
     started = datetime.now(UTC)
     load0 = os.getloadavg()
+    cpu0 = cpu_times()
 
     results = {name: {"simulate": [], "run": [], "rt": {}} for name in trees}
     with tempfile.TemporaryDirectory() as tmp:
@@ -241,7 +259,10 @@ def main():
         print_cpu_table(results, list(trees), d)
     if args.real_time_duration > 0:
         print_real_time(results, list(trees), args)
-    print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
+    steal = steal_share(cpu0, cpu_times())
+    # A virtual machine's host may run others on its cores: real time then spreads widely.
+    print(f"\nload average {os.getloadavg()[0]:.2f} at the end; steal (CPU time the host gave to others) "
+          f"{fmt(steal and 100 * steal, '.1f')} % over the benchmark")
 
 
 def print_cpu_table(results, cols, d):
@@ -288,7 +309,8 @@ def print_real_time(results, cols, args):
                   + ("  (SCHED_FIFO refused)" if r["refused"] else ""))
             print(f"{'':22s} received {r['received']} of published {r['published']}; nodes' CPU [s] "
                   + ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["nodes"].items()))
-                  + f"; the controller's CPU {r['controller_cpu_s']:.2f} s")
+                  + f"; the controller's CPU {r['controller_cpu_s']:.2f} s; steal "
+                  + f"{fmt(r['steal'] and 100 * r['steal'], '.1f')} %")
 
     if args.real_time_repeat > 1:
         print(f"\nmedians over {args.real_time_repeat} rounds (range):")
