@@ -105,6 +105,9 @@ def test_wrong_inputs_are_refused_with_a_message():
         tmpl.encode([0], [np.zeros((1, 2))])
     with pytest.raises(ValueError, match=r"shape \(1, k\)"):
         tmpl.encode([0], [np.zeros((2, 3))])
+    odd = np.lib.stride_tricks.as_strided(np.zeros(64, dtype=np.uint8).view(np.float64), (1, 3), (8, 4))
+    with pytest.raises(ValueError, match="strides must be whole float64"):
+        fill_messages(tmpl._bytes, tmpl._stamp_array, tmpl._run_array, np.array([0]), [odd])
     size = len(tmpl._bytes)
     with pytest.raises(ValueError, match="outside the template"):
         fill_messages(tmpl._bytes, np.array([size - 4]), np.zeros((0, 2), dtype=np.int64), np.array([0]), [])

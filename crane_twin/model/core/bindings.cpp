@@ -7,8 +7,8 @@
 
 #include <cstdint>
 #include <initializer_list>
-#include <vector>
 #include <string>
+#include <vector>
 
 #include "decimate.hpp"
 #include "dynamics.hpp"
@@ -337,6 +337,8 @@ PYBIND11_MODULE(_core, mod) {
           if (!py::isinstance<py::array_t<double>>(item) || a.ndim() != 2 || a.shape(0) != n)
             throw py::value_error("values: expected float64 arrays of shape (" + std::to_string(n) + ", k)");
           if (a.shape(1) == 0) continue;
+          if (a.strides(0) % 8 != 0 || a.strides(1) % 8 != 0)
+            throw py::value_error("values: strides must be whole float64 (a copy: np.ascontiguousarray)");
           keep.push_back(a);
           blocks.push_back({static_cast<const double*>(a.data()), a.shape(1), a.strides(0) / 8, a.strides(1) / 8});
           total += a.shape(1);
