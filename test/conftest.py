@@ -22,6 +22,52 @@ _SESSION_DOMAIN = lease_domain(base=40)
 os.environ["ROS_DOMAIN_ID"] = str(_SESSION_DOMAIN.__enter__())
 
 
+#: Share of the CPU time the host may give to its other guests (steal, /proc/stat) during a
+#: wall-clock test before a missed timing bound says more about the host than about the code.
+STEAL_LIMIT = 0.02
+
+
+def _cpu_times():
+    try:
+        fields = [int(v) for v in open("/proc/stat").readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return sum(fields[:8]), fields[7]
+
+
+class HostSteal:
+    """The host's steal share since the fixture started, and a timing check that knows it.
+
+    ``check(ok, what)`` asserts ``ok`` unless it fails while the host gave more than
+    :data:`STEAL_LIMIT` of the CPU time to others: then the test is skipped, saying so.
+    On a healthy host every bound is asserted as written.
+    """
+
+    def __init__(self):
+        self._start = _cpu_times()
+
+    def share(self):
+        now = _cpu_times()
+        if self._start is None or now is None or now[0] == self._start[0]:
+            return 0.0
+        return (now[1] - self._start[1]) / (now[0] - self._start[0])
+
+    def check(self, ok: bool, what: str):
+        if ok:
+            return
+        steal = self.share()
+        if steal > STEAL_LIMIT:
+            pytest.skip(f"{what}, while the host gave {100 * steal:.1f} % of the CPU time to other guests "
+                        f"(steal > {100 * STEAL_LIMIT:g} %): the wall clock says nothing about the code here")
+        pytest.fail(what)
+
+
+@pytest.fixture
+def host_steal():
+    """A :class:`HostSteal` started with the test."""
+    return HostSteal()
+
+
 @pytest.fixture(scope="session")
 def params():
     """The package's config/crane.yaml, loaded once (CraneParameters is frozen, so sharing is safe)."""

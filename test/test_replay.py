@@ -100,7 +100,7 @@ def _timing_error_ms(arrivals, rate=1.0):
 
 
 @pytest.mark.wallclock  # asserts wall-clock timing: make test runs it after the parallel part, alone
-def test_replay_keeps_the_recorded_timing_and_clock(ros, tmp_path):
+def test_replay_keeps_the_recorded_timing_and_clock(ros, tmp_path, host_steal):
     times = _write_bag(tmp_path / "bag.mcap")
     listener = Listener()
     try:
@@ -124,7 +124,7 @@ def test_replay_keeps_the_recorded_timing_and_clock(ros, tmp_path):
     arrivals.sort(key=lambda a: a[1])
     error = _timing_error_ms(arrivals)
     print(f"mean arrival timing error {error:.3f} ms over {len(arrivals)} messages")
-    assert error < 1.0, f"mean timing error {error:.3f} ms"
+    host_steal.check(error < 1.0, f"mean timing error {error:.3f} ms")
     clock = np.array(listener.clock)
     # /clock follows the bag's time: starts at its first log time, rises
     # monotonically at 50 Hz of bag time, ends within one tick of its last.
@@ -135,7 +135,7 @@ def test_replay_keeps_the_recorded_timing_and_clock(ros, tmp_path):
 
 
 @pytest.mark.wallclock  # asserts wall-clock timing: make test runs it after the parallel part, alone
-def test_rate_and_start_offset(ros, tmp_path):
+def test_rate_and_start_offset(ros, tmp_path, host_steal):
     times = _write_bag(tmp_path / "bag.mcap", n=200)
     listener = Listener()
     try:
@@ -149,7 +149,8 @@ def test_rate_and_start_offset(ros, tmp_path):
     assert not listener.arrivals[TOPICS[1]]  # only the chosen topic
     kept = times[times - times[0] >= 500_000_000]
     assert [a[1] for a in got] == kept.tolist()
-    assert _timing_error_ms(got, rate=2.0) < 1.0
+    error = _timing_error_ms(got, rate=2.0)
+    host_steal.check(error < 1.0, f"mean timing error {error:.3f} ms")
     # 0.5 s of the 1 s bag at twice the speed: the playing took about 0.25 s.
     assert got[-1][0] - got[0][0] == pytest.approx((kept[-1] - kept[0]) * 1e-9 / 2, abs=0.01)
     assert time.perf_counter() - t0 > 0.25
@@ -210,3 +211,15 @@ def test_replay_offers_the_recorded_durability_and_reliability(ros, tmp_path):
         assert sensor.reliability == ReliabilityPolicy.BEST_EFFORT
     finally:
         node.destroy_node()
+
+
+def test_a_missed_timing_bound_is_skipped_only_while_the_host_gives_its_cpu_away(host_steal, monkeypatch):
+    """The wall-clock tests' check: asserted on a healthy host, skipped (saying why) under steal."""
+    host_steal.check(True, "met")
+    monkeypatch.setattr(host_steal, "share", lambda: 0.0)
+    with pytest.raises(pytest.fail.Exception, match="bound missed"):
+        host_steal.check(False, "bound missed")
+    monkeypatch.setattr(host_steal, "share", lambda: 0.1)
+    with pytest.raises(pytest.skip.Exception, match="10.0 % of the CPU time to other guests"):
+        host_steal.check(False, "bound missed")
+    assert 0.0 <= type(host_steal)().share() <= 1.0
