@@ -287,7 +287,12 @@ def test_a_node_waited_for_hears_the_first_block_and_one_never_started_is_named(
     assert "Traceback" not in gone.stderr
 
 
-def test_wait_for_takes_node_names_only(tmp_path):
+def test_wait_for_takes_node_names_only_and_a_shared_domain(tmp_path):
     bad = subprocess.run([sys.executable, "-c", CLI, "run", "--wait-for", "my/controller", "--out",
                           str(tmp_path / "r")], env=dict(os.environ), capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "not a ROS node name" in bad.stderr and "Traceback" not in bad.stderr
+    alone = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    leased = subprocess.run([sys.executable, "-c", CLI, "run", "--wait-for", "my_controller", "--out",
+                             str(tmp_path / "r")], env=alone, capture_output=True, text=True, timeout=60)
+    assert leased.returncode == 2 and "leases a free ROS domain of its own" in leased.stderr, leased.stderr
+    assert "set ROS_DOMAIN_ID (or --domain-id)" in leased.stderr and not (tmp_path / "r").exists()

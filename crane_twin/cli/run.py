@@ -281,6 +281,11 @@ def _check(args):
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
             raise ConfigError(f"--wait-for {name!r}: not a ROS node name (letters, digits and _, not starting "
                               "with a digit; the node's name without its namespace)")
+    if args.wait_for and args.domain_id is None and not os.environ.get("ROS_DOMAIN_ID", "").strip():
+        # A leased domain is one no other process is on: the wait could only time out.
+        raise ConfigError(f"--wait-for {args.wait_for[0]}: without ROS_DOMAIN_ID or --domain-id the run leases "
+                          "a free ROS domain of its own, where no node of yours can be; set ROS_DOMAIN_ID (or "
+                          "--domain-id) to the domain your node is on")
     if args.config is not None:
         from crane_twin.model.parameters import default_config_path, load_parameters
         if not args.config.is_file():
