@@ -66,7 +66,7 @@ def test_compiled_filler_writes_what_numpy_writes(seed):
     n = int(rng.integers(1, 30))
     stamps = np.sort(rng.integers(0, 2**31 * NS // 2, size=n))
     values = special_values(rng, (n, t.width))
-    want = reference_encode(t._bytes, t._stamp_at, t._runs, stamps, values)
+    want = reference_encode(t.template, t._stamp_at, t._runs, stamps, values)
     assert t.encode(stamps, values) == want
     # The same columns as blocks of views (of a wider, transposed array: any strides).
     cuts = np.sort(rng.choice(np.arange(1, t.width), size=min(2, t.width - 1), replace=False)) if t.width > 1 else []
@@ -83,7 +83,7 @@ def test_stamps_at_the_edges_of_a_second():
     tmpl = t.template()
     stamps = np.array([0, 1, NS - 1, NS, 2**31 * NS - 1], dtype=np.int64)
     values = np.arange(5.0).reshape(5, 1)
-    assert tmpl.encode(stamps, values) == reference_encode(tmpl._bytes, tmpl._stamp_at, tmpl._runs, stamps, values)
+    assert tmpl.encode(stamps, values) == reference_encode(tmpl.template, tmpl._stamp_at, tmpl._runs, stamps, values)
 
 
 def test_no_messages_and_no_runs():
@@ -91,7 +91,7 @@ def test_no_messages_and_no_runs():
     t.stamp()
     tmpl = t.template()
     assert tmpl.encode(np.array([], dtype=np.int64)) == []
-    assert tmpl.encode([5 * NS]) == reference_encode(tmpl._bytes, tmpl._stamp_at, (), [5 * NS], None)
+    assert tmpl.encode([5 * NS]) == reference_encode(tmpl.template, tmpl._stamp_at, (), [5 * NS], None)
 
 
 def test_wrong_inputs_are_refused_with_a_message():
@@ -101,18 +101,20 @@ def test_wrong_inputs_are_refused_with_a_message():
     tmpl = t.template()
     with pytest.raises(ValueError, match="stamps must be >= 0"):
         tmpl.encode([-1], np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="0 columns, the template takes 3"):
+        tmpl.encode([0])
     with pytest.raises(ValueError, match="2 columns, the template takes 3"):
         tmpl.encode([0], [np.zeros((1, 2))])
     with pytest.raises(ValueError, match=r"shape \(1, k\)"):
         tmpl.encode([0], [np.zeros((2, 3))])
     odd = np.lib.stride_tricks.as_strided(np.zeros(64, dtype=np.uint8).view(np.float64), (1, 3), (8, 4))
     with pytest.raises(ValueError, match="strides must be whole float64"):
-        fill_messages(tmpl._bytes, tmpl._stamp_array, tmpl._run_array, np.array([0]), [odd])
-    size = len(tmpl._bytes)
+        fill_messages(tmpl.template, tmpl._stamp_array, tmpl._run_array, np.array([0]), [odd])
+    size = len(tmpl.template)
     with pytest.raises(ValueError, match="outside the template"):
-        fill_messages(tmpl._bytes, np.array([size - 4]), np.zeros((0, 2), dtype=np.int64), np.array([0]), [])
+        fill_messages(tmpl.template, np.array([size - 4]), np.zeros((0, 2), dtype=np.int64), np.array([0]), [])
     with pytest.raises(ValueError, match="outside the template"):
-        fill_messages(tmpl._bytes, np.array([], dtype=np.int64), np.array([[size - 8, 2]]), np.array([0]),
+        fill_messages(tmpl.template, np.array([], dtype=np.int64), np.array([[size - 8, 2]]), np.array([0]),
                       [np.zeros((1, 2))])
 
 
@@ -123,6 +125,6 @@ def test_template_of_a_real_message_is_unchanged_by_encoding():
     t.string("seat")
     t.values(4)
     tmpl = t.template()
-    before = bytes(tmpl._bytes)
+    before = bytes(tmpl.template)
     MessageTemplate.encode(tmpl, [NS], np.full((1, 4), 7.0))
-    assert tmpl._bytes == before
+    assert tmpl.template == before

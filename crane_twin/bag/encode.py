@@ -167,9 +167,8 @@ class MessageTemplate:
     """
 
     def __init__(self, template: bytes, stamp_at, runs, padding=()):
-        self._bytes = bytes(template)
-        self.template = np.frombuffer(self._bytes, dtype=np.uint8)
-        self.size = self.template.size
+        self.template = bytes(template)
+        self.size = len(self.template)
         self._stamp_at = tuple(int(a) for a in stamp_at)
         self._runs = tuple((int(a), int(c)) for a, c in runs)
         self.padding = tuple(padding)
@@ -202,13 +201,13 @@ class MessageTemplate:
         if n == 0:
             return []
         if values is None:
-            columns = () if not self._runs else (np.empty((n, 0)),)
+            columns = ()  # a template with runs then refuses: 0 columns
         elif isinstance(values, np.ndarray):
             columns = (_float64_2d(values, n, self.width),)
         else:
             columns = [_float64_2d(v, n, None) for v in values]
         try:
-            return fill_messages(self._bytes, self._stamp_array, self._run_array, stamps, columns)
+            return fill_messages(self.template, self._stamp_array, self._run_array, stamps, columns)
         except ValueError as error:
             raise ValueError(f"cannot encode {n} messages of this template: {error}") from None
 

@@ -7,7 +7,6 @@ through a JointTrajectory message bit for bit.
 """
 from __future__ import annotations
 
-import contextlib
 import struct
 
 import numpy as np
@@ -182,13 +181,7 @@ def publish_encoded(publisher, template: MessageTemplate, stamps_ns, values=None
     """
     if len(stamps_ns) == 0:
         return 0
-    messages = template.encode(stamps_ns, values)
-    handle = publisher.handle
-    with handle:  # what publish_serialized does, without its ExitStack for one publisher
-        send = handle.publish_raw
-        for message in messages:
-            send(message)
-    return len(messages)
+    return publish_serialized([publisher], [template.encode(stamps_ns, values)])
 
 
 def publish_serialized(publishers, streams) -> int:
@@ -197,7 +190,9 @@ def publish_serialized(publishers, streams) -> int:
 
     What ``Publisher.publish(bytes)`` does per message (enter the handle,
     ``publish_raw``), with each handle entered once per call: 1.6 against 3.2
-    µs of CPU per message here.
+    µs of CPU per message here. The handles are entered and left by hand, not
+    through a ``contextlib.ExitStack``, whose set-up cost a block's streams of
+    one or two messages more than their publishing.
 
     Parameters
     ----------
@@ -205,14 +200,19 @@ def publish_serialized(publishers, streams) -> int:
     streams : sequence of list of bytes
         Per publisher its messages (CDR), all of one length.
     """
-    handles = [p.handle for p in publishers]
-    with contextlib.ExitStack() as entered:
-        for h in handles:
-            entered.enter_context(h)
-        publish = [h.publish_raw for h in handles]
+    entered = []
+    try:
+        for p in publishers:
+            handle = p.handle
+            handle.__enter__()
+            entered.append(handle)
+        publish = [h.publish_raw for h in entered]
         for sample in zip(*streams):
             for send, message in zip(publish, sample):
                 send(message)
+    finally:
+        for handle in reversed(entered):
+            handle.__exit__(None, None, None)
     return len(streams[0]) if streams else 0
 
 
