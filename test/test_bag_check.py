@@ -56,3 +56,27 @@ def test_a_file_with_nothing_readable_is_removed(tmp_path):
     path.write_bytes(MCAP_MAGIC[:5])  # killed right after creating the file
     assert not inspect_bag(path).finished
     assert not finish_bag(path).exists and not path.exists()
+
+
+def test_a_footer_pointing_at_the_wrong_summary_is_not_finished_and_is_rewritten(tmp_path):
+    """The footer of a recorder interrupted between writing a chunk and counting its bytes points
+    into that chunk: the mcap library's reader fails there, so the file is not finished, although
+    reading it through finds every message (CI, 20 Dec 2026)."""
+    from mcap.reader import make_reader
+    path = tmp_path / "run.mcap"
+    _write(path, 100)
+    data = bytearray(path.read_bytes())
+    footer = len(data) - 8 - 29  # opcode, length, summary start, summary offset start, CRC
+    (start,) = struct.unpack_from("<Q", data, footer + 9)
+    struct.pack_into("<Q", data, footer + 9, start - 100)  # into the last chunk
+    path.write_bytes(bytes(data))
+    with open_bag(path) as reader:
+        assert reader.complete and reader.message_counts() == {"/crane/seat/imu": 100}
+        assert len(reader.warnings) == 1
+        assert f"the footer's summary (at byte {start - 100}) does not match its CRC" in reader.warnings[0]
+    state = inspect_bag(path)
+    assert not state.finished and state.messages == 100
+    after = finish_bag(path)
+    assert after.finished and after.recovered and after.messages == 100
+    with open(path, "rb") as f:
+        assert make_reader(f).get_summary().statistics.message_count == 100

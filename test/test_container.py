@@ -43,3 +43,48 @@ def test_a_process_runs_until_its_nodes_with_an_end_finished_or_one_failed():
     # nodes without an end (ros2 run comfort): until one finishes (only on failure) or a signal
     assert _running([_node(), _node()])
     assert not _running([_node(finished=True)])
+
+
+#: A process of one node whose timer callback works for 0.6 s; SIGINT comes in the middle of it.
+_LONG_CALLBACK = r"""
+import sys, time
+from rclpy.node import Node
+from crane_twin.nodes.runtime import run_node
+
+class Busy(Node):
+    def __init__(self):
+        super().__init__("busy_callback_test")
+        self.create_timer(0.05, self.work)
+
+    def work(self):
+        print("callback started", flush=True)
+        t = time.monotonic()
+        while time.monotonic() - t < 0.6:  # Python bytecode all along: where KeyboardInterrupt would land
+            pass
+        print("callback finished", flush=True)
+
+    def shutdown(self):
+        print("shutdown ran", flush=True)
+
+raise SystemExit(run_node(Busy, "busy"))
+"""
+
+
+def test_sigint_ends_the_spin_after_the_callback_in_progress_not_inside_it():
+    """A SIGINT raised as KeyboardInterrupt inside a callback once cut the recorder's bag flush
+    between writing a chunk and counting its bytes (a footer pointing at the wrong summary)."""
+    import signal
+    import time
+    proc = subprocess.Popen([sys.executable, "-c", _LONG_CALLBACK], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
+    try:
+        assert proc.stdout.readline().strip() == "callback started"
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert out.splitlines() == ["callback finished", "shutdown ran"], (out, err)
+    assert "Traceback" not in err, err

@@ -178,10 +178,14 @@ class McapFile:
         self.summary_start: int | None = None
         self._data_end: int | None = None  # offset of the DataEnd record, once read
         self._ci_at: dict[int, ChunkIndex] = {}
+        self._summary_damage: str | None = None
         self._chunk_index = self._read_summary()
         self._chunk_offsets = [ci.chunk_start_offset for ci in self._chunk_index or ()]
         self._ci_at = {ci.chunk_start_offset: ci for ci in self._chunk_index or ()}
+        before = len(self.warnings)  # the list may hold other files' warnings
         self._scan()
+        if self._summary_damage and len(self.warnings) == before:
+            self.warnings.append(self._summary_damage)
         for unit in self.units:
             # Channels may be defined only inside chunks (a damaged file has no
             # summary, and a sound one need not repeat them), and message
@@ -245,17 +249,27 @@ class McapFile:
                 or _U64.unpack_from(mm, foot + 1)[0] != _FOOTER.size:
             return None
         summary_start, _offsets, crc = _FOOTER.unpack_from(mm, foot + 9)
+        if summary_start == 0:
+            return None  # a file without a summary: the footer says so
+
+        def damaged(why):
+            # Other readers (the mcap library's, rosbag2's) seek to the summary and fail:
+            # the file is not finished, whatever reading it through finds. Said after the
+            # scan unless the scan's own warning names the damage already.
+            self._summary_damage = (f"{self.path}: the footer's summary (at byte {summary_start}) {why}; "
+                                    "the messages were found by reading the file through")
+
         if not 8 <= summary_start <= foot:
-            return None
+            return damaged(f"lies outside the file's {size} bytes")
         if crc and zlib.crc32(memoryview(mm)[summary_start:foot + 9 + 16]) != crc:
-            return None
+            return damaged("does not match its CRC")
         indexes = []
         try:
             for _pos, opcode, body, end in self._records(summary_start, foot):
                 if opcode == Opcode.CHUNK_INDEX:
                     indexes.append(_read(ChunkIndex, memoryview(mm)[body:end]))
-        except (_Damaged, struct.error, UnicodeDecodeError, ValueError, McapError):
-            return None
+        except (_Damaged, struct.error, UnicodeDecodeError, ValueError, McapError) as err:
+            return damaged(f"cannot be read ({err})")
         good = []
         for ci in indexes:
             off, length = ci.chunk_start_offset, ci.chunk_length

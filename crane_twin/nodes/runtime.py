@@ -96,6 +96,29 @@ def _running(nodes) -> bool:
     return not any(getattr(n, "finished", False) for n in nodes)
 
 
+class _SigintAtCallbackEnd:
+    """SIGINT's Python-level handler in a node process: a stop at a callback's end, not inside it.
+
+    ``rclpy.init`` installs rclpy's own C handler, which on SIGINT shuts
+    the context down and wakes the executor, then calls the handler that was
+    installed before it: this one. Python's default would raise
+    ``KeyboardInterrupt`` at the main thread's next bytecode, in the middle of
+    whichever callback runs; the recorder's one-second flush of its bag was
+    once cut between writing a chunk and counting its bytes, and the footer
+    then pointed the summary at the wrong offset (CI, 20 Dec 2026). Once rclpy
+    is initialised (:attr:`armed`), the shutdown alone ends the spin loop,
+    after the callback in progress; before that there is no context to shut
+    down, and the signal raises ``KeyboardInterrupt`` as by default.
+    """
+
+    def __init__(self):
+        self.armed = False
+
+    def __call__(self, signum, frame):
+        if not self.armed:
+            raise KeyboardInterrupt
+
+
 def run_nodes(factories, label, args=None) -> int:
     """Several nodes in one process and one executor (a component container); return the exit code.
 
@@ -126,7 +149,12 @@ def run_nodes(factories, label, args=None) -> int:
         built, and the nodes are destroyed.
     """
     wall0 = time.monotonic()
+    sigint = _SigintAtCallbackEnd()
+    if threading.current_thread() is threading.main_thread():
+        # Before rclpy.init: a handler installed after it would replace rclpy's own.
+        signal.signal(signal.SIGINT, sigint)
     rclpy.init(args=args)
+    sigint.armed = True
     nodes = {}
     name = next(iter(factories))
     code = 0
@@ -168,13 +196,9 @@ def run_nodes(factories, label, args=None) -> int:
               file=sys.stderr, flush=True)
         code = 0
     finally:
-        # The clean-up (closing the bag, writing the report) must not be cut
-        # short: a SIGINT that rclpy has already turned into a shutdown would
-        # otherwise also surface as a KeyboardInterrupt in the middle of it
-        # (Python raises it at the main thread's next bytecode), leaving a
-        # half-written file. SIGTERM and SIGKILL still end a stuck clean-up.
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # The clean-up (closing the bag, writing the report) is not cut short
+        # by a second SIGINT either: the handler is armed (_SigintAtCallbackEnd).
+        # A stuck clean-up is ended by SIGKILL (crane-twin run sends it past its deadline).
         # Built order: the simulator (the source) stops first, the recorder
         # (which records everyone) after the others. One node's failing
         # clean-up must not cost another its own (the recorder's bag).
