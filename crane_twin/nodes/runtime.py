@@ -106,17 +106,20 @@ class _SigintAtCallbackEnd:
     whichever callback runs; the recorder's one-second flush of its bag was
     once cut between writing a chunk and counting its bytes, and the footer
     then pointed the summary at the wrong offset (CI, 20 Dec 2026). Once rclpy
-    is initialised (:attr:`armed`), the shutdown alone ends the spin loop,
-    after the callback in progress; before that there is no context to shut
-    down, and the signal raises ``KeyboardInterrupt`` as by default.
+    is initialised (:attr:`armed`), the signal is only noted
+    (:attr:`received`): rclpy's handler has woken the executor, and the spin
+    loop ends after the callback in progress. Before that the signal raises
+    ``KeyboardInterrupt``, as by default.
     """
 
     def __init__(self):
         self.armed = False
+        self.received = False
 
     def __call__(self, signum, frame):
         if not self.armed:
             raise KeyboardInterrupt
+        self.received = True
 
 
 def run_nodes(factories, label, args=None) -> int:
@@ -171,7 +174,7 @@ def run_nodes(factories, label, args=None) -> int:
         # again by every full collection (tens of ms that stop all threads).
         gc.collect()
         gc.freeze()
-        while rclpy.ok() and _running(nodes.values()):
+        while rclpy.ok() and not sigint.received and _running(nodes.values()):
             try:
                 _spin_once(executor, 0.2)
             except NodeFailure as failure:
