@@ -20,7 +20,7 @@ alternating, with the ratios):
   "integrating" log line);
 - ``--real-time`` runs, idle and beside a busy core (a ``while True: pass``
   child, pinned to the last CPU unless ``--busy-unpinned``), each with a
-  foreign rclpy controller (an ordinary node, callbacks in ``rclpy.spin``,
+  foreign rclpy controller (an ordinary node, callbacks in ``rclpy.spin_once``,
   reliable depth 10) subscribing to ``/crane/seat/imu`` and
   ``/crane/joint_states``: the run's own lag report (|sim - wall| p50 / p99
   / max) and what the controller received, as a share of the published
@@ -65,9 +65,13 @@ node.create_subscription(Imu, "/crane/seat/imu", counter("imu"), 10)
 node.create_subscription(JointState, "/crane/joint_states", counter("joint_states"), 10)
 print("ready", flush=True)
 try:
-    rclpy.spin(node)
+    while rclpy.ok():  # not rclpy.spin: a stop signal can leave its untimed wait unwoken
+        rclpy.spin_once(node, timeout_sec=0.2)
 except (KeyboardInterrupt, ExternalShutdownException):
     pass
+except Exception:
+    if rclpy.ok():
+        raise
 finally:
     r = resource.getrusage(resource.RUSAGE_SELF)
     with open(out, "w") as f:

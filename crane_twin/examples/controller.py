@@ -104,12 +104,21 @@ def main(args=None):
     node, code = None, 0
     try:
         node = ExampleController()
-        rclpy.spin(node)
+        # Not rclpy.spin(node): it waits without a timeout, and a SIGINT or SIGTERM whose
+        # shutdown of the context lands just after the executor looked at it leaves that wait
+        # unwoken; spun with a timeout, the loop sees the shutdown within 0.2 s.
+        while rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as error:  # a bad parameter, or the twin is not where this controller starts
         print(f"example_controller: error: {error}", file=sys.stderr)
         code = 2
+    except Exception:
+        if rclpy.ok():
+            raise  # a bug: keep its traceback
+        # The signal shut the context down between two calls into rcl, which then refuse
+        # with RCLError ("context is not valid"): a stop like the others, not a fault.
     finally:
         if node is not None:
             node.destroy_node()
