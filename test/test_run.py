@@ -7,6 +7,7 @@ leaves a valid bag; a failing node fails the run with its message.
 """
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -236,6 +237,11 @@ def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
     assert lag["block_ms"] == 2.0 and lag["ahead"]["max_ms"] <= lag["block_ms"]
     assert 0 <= lag["blocks_over_5ms"] <= lag["blocks"]
     assert stats["wall_s"] >= 1.5 - lag["block_ms"] / 1e3
+    # The threads the pacing thread waits on (the GIL's, Fast DDS's locks) are raised just below it.
+    log = (tmp_path / "logs" / "simulator.log").read_text()
+    if "SCHED_FIFO priority 50" in log:  # where SCHED_FIFO is permitted (see the test below)
+        m = re.search(r"the process's (\d+) other threads \(executor, Fast DDS\) at 45(; refused: .*)?$", log, re.M)
+        assert m and int(m.group(1)) >= 5 and not m.group(2), log[-3000:]
 
 
 @pytest.mark.wallclock  # asserts wall-clock timing: make test runs it after the parallel part, alone

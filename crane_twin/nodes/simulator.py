@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import gc
 import json
-import os
 import sys
 import threading
 import time
@@ -69,6 +68,7 @@ from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
+from crane_twin.nodes.rtsched import raise_threads, set_fifo
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.visuals import TwinVisuals
 from crane_twin.robot.frames import LOAD_TOPICS
@@ -117,8 +117,21 @@ PACING_SLEEP_MAX_S = 0.05
 #: SCHED_FIFO priority of the real-time pacing thread (ros2_control's
 #: controller manager uses 50 likewise, and likewise only warns if refused).
 REAL_TIME_PRIORITY = 50
+#: The other threads of the simulator's process in real time run at SCHED_FIFO this much
+#: below the pacing thread: above every ordinary thread, so that the GIL or a Fast DDS lock
+#: the pacing thread waits for is not held by a preempted thread (crane_twin.nodes.rtsched).
+HELPER_PRIORITY_GAP = 5
+
+
+def helper_priority(pacing_priority: int) -> int:
+    """SCHED_FIFO priority of the threads the pacing thread (at ``pacing_priority``) waits on."""
+    return max(1, pacing_priority - HELPER_PRIORITY_GAP)
+
+
 #: Python's GIL switch interval in real time [s] (default 0.005).
 GIL_SWITCH_INTERVAL_S = 0.0005
+
+
 
 class SimulatorNode(Node):
     """The crane simulator node (see the module docstring)."""
@@ -370,6 +383,9 @@ class SimulatorNode(Node):
         if self.real_time:
             self._raise_priority()
             poll_every_ns = REAL_TIME_GATE_POLL_NS
+            # Wall = simulation time from now on: the thread's start and its
+            # priorities (a few ms) would otherwise make the first blocks late.
+            self._t0 = time.monotonic_ns() - self.stream.time_ns
         next_poll_ns = 0
         while self.state == "running" and not self._stop.is_set():
             if self.real_time:
@@ -402,16 +418,23 @@ class SimulatorNode(Node):
             self._stop.wait(RETRY_S)
 
     def _raise_priority(self):
-        """SCHED_FIFO for the calling (pacing) thread, if asked for and permitted."""
+        """SCHED_FIFO for the calling (pacing) thread, if asked for and permitted, and just below
+        it for every other thread of the process: the GIL and Fast DDS's locks it waits on are
+        held by those (:mod:`crane_twin.nodes.rtsched`)."""
         if self.real_time_priority <= 0:
             return
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.real_time_priority))
-            self.get_logger().info(f"pacing thread at SCHED_FIFO priority {self.real_time_priority}")
+            set_fifo(0, self.real_time_priority)
         except (AttributeError, OSError) as error:
             self.get_logger().warning(f"real_time_priority {self.real_time_priority} refused ({error}); "
                                       "pacing with normal scheduling (grant CAP_SYS_NICE or an rtprio "
                                       "limit, see docs/ros.md)")
+            return
+        helpers = helper_priority(self.real_time_priority)
+        raised, refused = raise_threads(helpers, skip={threading.get_native_id()})
+        self.get_logger().info(
+            f"pacing thread at SCHED_FIFO priority {self.real_time_priority}; the process's {len(raised)} other "
+            f"threads (executor, Fast DDS) at {helpers}" + (f"; refused: {', '.join(refused)}" if refused else ""))
 
     def shutdown(self):
         """Stop the stepping thread before the node's entities go (SIGINT, an error, the end)."""

@@ -1,0 +1,88 @@
+"""Real-time scheduling of a process's threads (Linux ``SCHED_FIFO``), for the pacing thread and what it waits on.
+
+A ``SCHED_FIFO`` thread is never preempted by an ordinary one, but it still
+waits for whatever it shares a lock with. The simulator's pacing thread
+shares two kinds: the GIL, with every Python thread of its process (the
+executor's among them), and Fast DDS's locks, with the process's event and
+receive threads (which take a writer's lock to answer an acknowledgement,
+or a shared-memory port's lock to deliver). Beside a busy core such a
+thread, at normal priority, was preempted while holding the lock, and the
+pacing thread waited out the preemption: 4-10 ms for a block of ~1 ms of
+CPU (docs/ros.md, "Real time beside a controller"). Raising those threads to
+a priority just below the pacing thread's (priority inheritance by hand)
+keeps them from being preempted by anything but the pacing thread.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+__all__ = ["process_threads", "raise_threads", "set_fifo"]
+
+_TASKS = Path("/proc/self/task")
+
+
+def set_fifo(tid: int, priority: int) -> None:
+    """``SCHED_FIFO`` at ``priority`` (1-99) for thread ``tid`` (0: the calling thread).
+
+    Raises
+    ------
+    OSError
+        Refused (no ``CAP_SYS_NICE`` and no rtprio limit), or the thread has ended.
+    AttributeError
+        Not Linux: no ``os.sched_setscheduler``.
+    """
+    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+
+
+def process_threads() -> list[tuple[int, str]]:
+    """``(thread id, name)`` of every thread of this process (Linux ``/proc``; empty elsewhere).
+
+    The name is the kernel's (``comm``): Fast DDS names its threads
+    (``dds.ev.0``, ``dds.shm.<port>``), Python's are called after the program.
+    """
+    threads = []
+    try:
+        entries = list(_TASKS.iterdir())
+    except OSError:
+        return threads
+    for entry in entries:
+        try:
+            threads.append((int(entry.name), (entry / "comm").read_text().strip()))
+        except (OSError, ValueError):  # ended meanwhile
+            continue
+    return sorted(threads)
+
+
+def raise_threads(priority: int, skip=(), prefixes=None) -> tuple[list[str], list[str]]:
+    """Put this process's threads at ``SCHED_FIFO`` ``priority``, those already real-time excepted.
+
+    Parameters
+    ----------
+    priority : int
+        1-99.
+    skip : collection of int
+        Thread ids to leave alone (the pacing thread, at its own priority).
+    prefixes : tuple of str, optional
+        Only threads whose name starts with one of these (e.g.
+        ``("dds.shm.",)``: Fast DDS's shared-memory receive threads); default every thread.
+
+    Returns
+    -------
+    (raised, refused) : lists of str
+        The names of the threads raised, and of those refused (with why).
+    """
+    raised, refused = [], []
+    for tid, name in process_threads():
+        if tid in skip or (prefixes is not None and not name.startswith(tuple(prefixes))):
+            continue
+        try:
+            if os.sched_getscheduler(tid) in (os.SCHED_FIFO, os.SCHED_RR):
+                continue
+            set_fifo(tid, priority)
+            raised.append(name)
+        except ProcessLookupError:
+            continue  # ended meanwhile
+        except (AttributeError, OSError) as error:
+            refused.append(f"{name} ({error})")
+    return raised, refused
