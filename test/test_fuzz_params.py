@@ -71,6 +71,13 @@ def _get(tree, path):
     return tree
 
 
+def _scaled(value, factor):
+    """Every number in ``value`` (a number or nested lists) times ``factor``; anything else as it is."""
+    if isinstance(value, list):
+        return [_scaled(v, factor) for v in value]
+    return value * factor if isinstance(value, (int, float)) else value
+
+
 @st.composite
 def mutated_tree(draw):
     tree = copy.deepcopy(TREE)
@@ -87,9 +94,7 @@ def mutated_tree(draw):
             parent[path[-1]] = draw(JUNK)
         elif kind == "scale":  # an in-type value far off: may pass the schema and stress the model
             factor = draw(st.sampled_from([-1.0, 0.0, 1e-6, 1e3, 1e9]))
-            old = parent[path[-1]]
-            parent[path[-1]] = old * factor if isinstance(old, (int, float)) else [
-                [v * factor for v in row] if isinstance(row, list) else row * factor for row in old]
+            parent[path[-1]] = _scaled(parent[path[-1]], factor)
         elif kind == "delete":
             del parent[path[-1]]
         elif kind == "rename":
