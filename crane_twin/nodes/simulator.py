@@ -192,9 +192,10 @@ class SimulatorNode(Node):
                                    read_only=False, float_range=(-1.0, 1e6))
         self.lag_file = ps.declare("lag_file", "", "write real-time lag statistics (JSON) here at the end")
         self.real_time_priority = ps.declare("real_time_priority", REAL_TIME_PRIORITY,
-                                             "real time: SCHED_FIFO priority of the pacing thread (1-99; "
-                                             "needs CAP_SYS_NICE or an rtprio limit, else a warning and "
-                                             "normal scheduling); 0: normal scheduling",
+                                             "real time: SCHED_FIFO priority of the pacing thread (1-99), "
+                                             "the process's other threads 5 below it (needs CAP_SYS_NICE "
+                                             "or an rtprio limit, else a warning and normal scheduling); "
+                                             "0: normal scheduling",
                                              int_range=(0, 99))
         markers_rate_hz = ps.declare("markers_rate_hz", 30.0, "/crane/markers rate [Hz of simulation "
                                      "time]; 0: no markers", float_range=(0.0, 1000.0))
