@@ -157,8 +157,9 @@ def share_per_second(arrivals, rate_hz, t0, t1):
     return min(shares), statistics.median(shares)
 
 
-def run_real_time(tree, case, duration, out, domain, busy=None):
-    """One --real-time run with the foreign controller (and a busy core if ``busy`` is not None)."""
+def run_real_time(tree, case, duration, out, domain, busy=None, params=()):
+    """One --real-time run with the foreign controller (and a busy core if ``busy`` is not None);
+    ``params``: parameter files for the run (``--params``)."""
     ctl_out = out.with_suffix(".controller.json")
     env = env_for(tree, domain)
     controller = subprocess.Popen([sys.executable, "-c", CONTROLLER, str(ctl_out)], env=env, cwd=tree,
@@ -171,7 +172,8 @@ def run_real_time(tree, case, duration, out, domain, busy=None):
         wait = (["--wait-for", "bench_controller"] if "--wait-for" in (Path(tree) / "crane_twin" / "cli" / "run.py")
                 .read_text() else [])
         wall, cpu, _ = timed([sys.executable, "-c", CLI, "run", "--case", case, "--out", str(out), "--duration",
-                              str(duration), "--quiet", "--real-time", "--domain-id", str(domain), *wait], env,
+                              str(duration), "--quiet", "--real-time", "--domain-id", str(domain), *wait,
+                              *(a for p in params for a in ("--params", str(p)))], env,
                              cwd=tree)
     finally:
         if hog is not None:
@@ -225,6 +227,9 @@ def main():
                         help="rounds of the --real-time runs (idle, busy core), trees alternating")
     parser.add_argument("--baseline", type=Path, help="another checkout of crane_twin to measure beside this one")
     parser.add_argument("--busy-unpinned", action="store_true", help="do not pin the busy loop to one CPU")
+    parser.add_argument("--real-time-params", type=Path, action="append", default=[],
+                        help="a ROS parameter file for this tree's --real-time runs (not the baseline's), e.g. "
+                             "simulator cpu_affinity; may be repeated")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS domain of the --real-time runs (shared with the controller); "
                              "default 20 + pid %% 80")
@@ -251,9 +256,9 @@ def main():
                     if args.real_time_repeat > 1:
                         label = f"{label} {k + 1}"
                     for name, tree in trees.items():
-                        results[name]["rt"][label] = run_real_time(tree, args.case, args.real_time_duration,
-                                                                   tmp / f"{name}-rt-{label.replace(' ', '')}",
-                                                                   domain, busy)
+                        results[name]["rt"][label] = run_real_time(
+                            tree, args.case, args.real_time_duration, tmp / f"{name}-rt-{label.replace(' ', '')}",
+                            domain, busy, args.real_time_params if name == "this" else ())
 
     d = args.duration
     print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, Python "
@@ -299,6 +304,8 @@ def print_real_time(results, cols, args):
     print(f"\n--real-time, {args.real_time_duration:g} s, with a foreign controller (reliable depth 10) on "
           f"/crane/seat/imu and /crane/joint_states; busy core: `while True: pass`"
           f"{' unpinned' if args.busy_unpinned else ' pinned to the last CPU'}")
+    for p in args.real_time_params:
+        print(f"this tree's runs with --params {p}: " + " ".join(p.read_text().split()))
     print(f"{'':22s} {'p50 ms':>7s} {'p99 ms':>7s} {'max ms':>7s} {'>5ms':>5s} {'CPU-s/s':>8s}"
           f" {'Imu worst/median s':>19s} {'joints worst/median':>20s}")
     for label in results[cols[0]]["rt"]:

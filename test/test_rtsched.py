@@ -52,3 +52,32 @@ def test_the_other_threads_go_to_sched_fifo_and_a_raised_thread_is_left_alone():
         pytest.skip("SCHED_FIFO refused here (no CAP_SYS_NICE): the refusal is reported, as it should be")
     assert int(count) >= 1 and rest[0] == "[] True True", first
     assert second == "([], [])"  # already real-time: not raised twice
+
+
+def test_cpu_affinity_is_any_or_distinct_cpus_of_this_process():
+    from crane_twin.errors import ConfigError
+    from crane_twin.nodes.rtsched import allowed_cpus, check_cpu_affinity
+    allowed = allowed_cpus()
+    check_cpu_affinity("cpu_affinity", [-1])
+    check_cpu_affinity("cpu_affinity", allowed[-1:])
+    for bad in ([], [allowed[0], allowed[0]], [max(allowed) + 1], [-1, allowed[0]], [-2]):
+        with pytest.raises(ConfigError, match=rf"give distinct CPUs from \[{', '.join(map(str, allowed))}\]"):
+            check_cpu_affinity("cpu_affinity", bad)
+
+
+_PIN = r"""
+import os, threading
+from crane_twin.nodes.rtsched import allowed_cpus, pin_threads
+parked = threading.Event()
+worker = threading.Thread(target=parked.wait, daemon=True)
+worker.start()
+cpu = allowed_cpus()[-1]
+print(pin_threads([cpu]), os.sched_getaffinity(worker.native_id) == {cpu}, os.sched_getaffinity(0) == {cpu})
+parked.set()
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="Linux affinity")
+def test_every_thread_of_the_process_is_pinned():
+    result = subprocess.run([sys.executable, "-c", _PIN], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and result.stdout.strip() == "[] True True", result.stdout + result.stderr

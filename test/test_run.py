@@ -263,6 +263,31 @@ def test_real_time_without_the_right_to_sched_fifo_warns_and_paces_anyway(tmp_pa
     assert lag["blocks"] == 149 and lag["ahead"]["max_ms"] <= lag["block_ms"]
 
 
+def _simulator_alone(*params, timeout=120):
+    argv = [sys.executable, "-m", "crane_twin.nodes.simulator", "--ros-args", "-p", "consumers:=['']",
+            "-p", "wait_for_setpoints:=false", "-p", "duration_s:=0.3"]
+    for p in params:
+        argv += ["-p", p]
+    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
+
+
+@pytest.mark.wallclock  # runs SCHED_FIFO threads in real time: alone, after the parallel part
+def test_cpu_affinity_puts_every_thread_of_the_simulator_on_the_cpus_given():
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    result = _simulator_alone("real_time:=true", f"cpu_affinity:=[{cpu}]")
+    assert result.returncode == 0, result.stderr[-3000:]
+    log = result.stdout + result.stderr
+    assert f"the process's threads on CPU {cpu}\n" in log and "refused" not in log, log[-3000:]
+
+
+def test_a_cpu_this_process_may_not_use_is_refused_in_one_line():
+    allowed = sorted(os.sched_getaffinity(0))
+    result = _simulator_alone(f"cpu_affinity:=[{max(allowed) + 1}]")
+    assert result.returncode == 2
+    assert f"parameter 'cpu_affinity' = [{max(allowed) + 1}]: give distinct CPUs from {allowed}" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
 def test_recorder_discovers_foreign_topics_with_their_qos(tmp_path):
     """``discover: true``: a topic that is in no list is recorded, with its publisher's QoS."""
     import rclpy

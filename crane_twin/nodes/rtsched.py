@@ -17,7 +17,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["process_threads", "raise_threads", "set_fifo"]
+from crane_twin.errors import ConfigError
+
+__all__ = ["allowed_cpus", "check_cpu_affinity", "pin_threads", "process_threads", "raise_threads", "set_fifo"]
 
 _TASKS = Path("/proc/self/task")
 
@@ -86,3 +88,41 @@ def raise_threads(priority: int, skip=(), prefixes=None) -> tuple[list[str], lis
         except (AttributeError, OSError) as error:
             refused.append(f"{name} ({error})")
     return raised, refused
+
+
+def allowed_cpus() -> list[int]:
+    """The CPUs this process may run on (all of them where Linux's affinity calls are missing)."""
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except AttributeError:
+        return list(range(os.cpu_count() or 1))
+
+
+def check_cpu_affinity(name: str, cpus) -> None:
+    """Refuse a ``cpu_affinity`` value that is not ``[-1]`` (any CPU) or distinct CPUs this process may use.
+
+    Raises
+    ------
+    ConfigError
+        Naming the CPUs allowed.
+    """
+    cpus = list(cpus)
+    if cpus == [-1]:
+        return
+    allowed = allowed_cpus()
+    if not cpus or len(set(cpus)) != len(cpus) or any(c not in allowed for c in cpus):
+        raise ConfigError(f"parameter '{name}' = {cpus!r}: give distinct CPUs from {allowed} "
+                          "(the ones this process may run on), or [-1] for any")
+
+
+def pin_threads(cpus) -> list[str]:
+    """Every thread of this process onto ``cpus`` (``sched_setaffinity``); the refusals, with why."""
+    refused = []
+    for tid, name in process_threads():
+        try:
+            os.sched_setaffinity(tid, set(cpus))
+        except ProcessLookupError:
+            continue
+        except (AttributeError, OSError) as error:
+            refused.append(f"{name} ({error})")
+    return refused

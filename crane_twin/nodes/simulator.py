@@ -68,7 +68,7 @@ from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
-from crane_twin.nodes.rtsched import raise_threads, set_fifo
+from crane_twin.nodes.rtsched import check_cpu_affinity, pin_threads, raise_threads, set_fifo
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.visuals import TwinVisuals
 from crane_twin.robot.frames import LOAD_TOPICS
@@ -197,6 +197,10 @@ class SimulatorNode(Node):
                                              "or an rtprio limit, else a warning and normal scheduling); "
                                              "0: normal scheduling",
                                              int_range=(0, 99))
+        self.cpu_affinity = list(ps.declare(
+            "cpu_affinity", [-1], "real time: the CPUs the simulator's process runs on, every thread of it "
+            "(beside a busy core, the busy one: the twin's SCHED_FIFO threads preempt it there and a "
+            "controller keeps the other core); [-1]: any", check=check_cpu_affinity))
         markers_rate_hz = ps.declare("markers_rate_hz", 30.0, "/crane/markers rate [Hz of simulation "
                                      "time]; 0: no markers", float_range=(0.0, 1000.0))
         marker_scale = ps.declare("marker_scale", 0.2, "acceleration arrows of /crane/markers [m per m/s²]",
@@ -383,6 +387,7 @@ class SimulatorNode(Node):
         poll_every_ns = 0
         if self.real_time:
             self._raise_priority()
+            self._pin_cpus()
             poll_every_ns = REAL_TIME_GATE_POLL_NS
             # Wall = simulation time from now on: the thread's start and its
             # priorities (a few ms) would otherwise make the first blocks late.
@@ -436,6 +441,14 @@ class SimulatorNode(Node):
         self.get_logger().info(
             f"pacing thread at SCHED_FIFO priority {self.real_time_priority}; the process's {len(raised)} other "
             f"threads (executor, Fast DDS) at {helpers}" + (f"; refused: {', '.join(refused)}" if refused else ""))
+
+    def _pin_cpus(self):
+        """Every thread of the process onto ``cpu_affinity``, if given (real time)."""
+        if self.cpu_affinity == [-1]:
+            return
+        refused = pin_threads(self.cpu_affinity)
+        self.get_logger().info(f"the process's threads on CPU {', '.join(map(str, self.cpu_affinity))}"
+                               + (f"; refused: {', '.join(refused)}" if refused else ""))
 
     def shutdown(self):
         """Stop the stepping thread before the node's entities go (SIGINT, an error, the end)."""
