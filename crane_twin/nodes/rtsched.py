@@ -8,7 +8,7 @@ receive threads (which take a writer's lock to answer an acknowledgement,
 or a shared-memory port's lock to deliver). Beside a busy core such a
 thread, at normal priority, was preempted while holding the lock, and the
 pacing thread waited out the preemption: 4-10 ms for a block of ~1 ms of
-CPU (docs/ros.md, "Real time beside a controller"). Raising those threads to
+CPU (docs/ros.md, "What the pacing thread waited for"). Raising those threads to
 a priority just below the pacing thread's (priority inheritance by hand)
 keeps them from being preempted by anything but the pacing thread.
 """
