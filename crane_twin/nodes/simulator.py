@@ -132,7 +132,6 @@ def helper_priority(pacing_priority: int) -> int:
 GIL_SWITCH_INTERVAL_S = 0.0005
 
 
-
 class SimulatorNode(Node):
     """The crane simulator node (see the module docstring)."""
 
