@@ -74,20 +74,14 @@ def raise_threads(priority: int, skip=(), prefixes=None) -> tuple[list[str], lis
     (raised, refused) : lists of str
         The names of the threads raised, and of those refused (with why).
     """
-    raised, refused = [], []
-    for tid, name in process_threads():
-        if tid in skip or (prefixes is not None and not name.startswith(tuple(prefixes))):
-            continue
-        try:
-            if os.sched_getscheduler(tid) in (os.SCHED_FIFO, os.SCHED_RR):
-                continue
-            set_fifo(tid, priority)
-            raised.append(name)
-        except ProcessLookupError:
-            continue  # ended meanwhile
-        except (AttributeError, OSError) as error:
-            refused.append(f"{name} ({error})")
-    return raised, refused
+    def raise_one(tid):
+        if os.sched_getscheduler(tid) in (os.SCHED_FIFO, os.SCHED_RR):
+            return False
+        set_fifo(tid, priority)
+        return True
+
+    return _each_thread(raise_one, lambda tid, name: tid not in skip and (
+        prefixes is None or name.startswith(tuple(prefixes))))
 
 
 def allowed_cpus() -> list[int]:
@@ -117,12 +111,30 @@ def check_cpu_affinity(name: str, cpus) -> None:
 
 def pin_threads(cpus) -> list[str]:
     """Every thread of this process onto ``cpus`` (``sched_setaffinity``); the refusals, with why."""
-    refused = []
+    cpus = set(cpus)
+
+    def pin_one(tid):
+        os.sched_setaffinity(tid, cpus)
+        return True
+
+    return _each_thread(pin_one)[1]
+
+
+def _each_thread(apply, wanted=lambda tid, name: True) -> tuple[list[str], list[str]]:
+    """``apply(tid)`` for each thread of this process ``wanted(tid, name)`` picks.
+
+    Returns the names of the threads ``apply`` acted on (it returned true)
+    and of those refused (with why); a thread that ended meanwhile is neither.
+    """
+    done, refused = [], []
     for tid, name in process_threads():
-        try:
-            os.sched_setaffinity(tid, set(cpus))
-        except ProcessLookupError:
+        if not wanted(tid, name):
             continue
+        try:
+            if apply(tid):
+                done.append(name)
+        except ProcessLookupError:
+            continue  # ended meanwhile
         except (AttributeError, OSError) as error:
             refused.append(f"{name} ({error})")
-    return refused
+    return done, refused

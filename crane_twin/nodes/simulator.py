@@ -367,7 +367,7 @@ class SimulatorNode(Node):
             # (5 ms by default); the pacing thread must not wait that long
             # behind the executor's Python code.
             sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-            self._t0 = time.monotonic_ns() - self.stream.time_ns
+            # The stepping thread anchors the wall clock anew once it is ready (_step_loop).
             self.lags_ns.clear()
             self.leads_ns.clear()
         self._stepper.start()
