@@ -244,31 +244,29 @@ def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
         assert m and int(m.group(1)) >= 5 and not m.group(2), log[-3000:]
 
 
+def _simulator_alone(*params, prefix=(), timeout=120):
+    """``crane_twin.nodes.simulator`` by itself for 0.3 s (no consumers, no setpoints), with ``-p`` params."""
+    argv = [*prefix, sys.executable, "-m", "crane_twin.nodes.simulator", "--ros-args", "-p", "consumers:=['']",
+            "-p", "wait_for_setpoints:=false", "-p", "duration_s:=0.3"]
+    for p in params:
+        argv += ["-p", p]
+    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
+
+
 @pytest.mark.wallclock  # asserts wall-clock timing: make test runs it after the parallel part, alone
 @pytest.mark.skipif(shutil.which("setpriv") is None, reason="needs util-linux setpriv to drop CAP_SYS_NICE")
 def test_real_time_without_the_right_to_sched_fifo_warns_and_paces_anyway(tmp_path):
     """Where SCHED_FIFO is refused (no CAP_SYS_NICE, no rtprio limit) the simulator says so
     in one warning naming the parameter and the remedy, and paces with normal scheduling."""
     lag_file = tmp_path / "lag.json"
-    argv = ["setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice",
-            sys.executable, "-m", "crane_twin.nodes.simulator", "--ros-args", "-p", "real_time:=true",
-            "-p", "consumers:=['']", "-p", "wait_for_setpoints:=false", "-p", "duration_s:=0.3",
-            "-p", f"lag_file:={lag_file}"]
-    result = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=dict(os.environ))
+    result = _simulator_alone("real_time:=true", f"lag_file:={lag_file}",
+                              prefix=("setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice"))
     assert result.returncode == 0, result.stderr[-3000:]
     log = result.stdout + result.stderr
     assert "real_time_priority 50 refused" in log and "CAP_SYS_NICE" in log
     assert "SCHED_FIFO priority 50" not in log
     lag = json.loads(lag_file.read_text())["lag"]
     assert lag["blocks"] == 149 and lag["ahead"]["max_ms"] <= lag["block_ms"]
-
-
-def _simulator_alone(*params, timeout=120):
-    argv = [sys.executable, "-m", "crane_twin.nodes.simulator", "--ros-args", "-p", "consumers:=['']",
-            "-p", "wait_for_setpoints:=false", "-p", "duration_s:=0.3"]
-    for p in params:
-        argv += ["-p", p]
-    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
 
 
 @pytest.mark.wallclock  # runs SCHED_FIFO threads in real time: alone, after the parallel part
