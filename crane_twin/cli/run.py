@@ -149,29 +149,18 @@ def node_overrides(args, out: Path) -> dict:
     }
 
 
-#: Fast DDS participant profile for the children: participants announce
-#: themselves every 0.25 s (default 3 s) after a 10 x 50 ms initial burst, so
-#: nodes started a few seconds apart (the simulator loads its model for
-#: 1-3 s) find each other at once instead of at the next 3 s announcement.
-#: Transports and everything else keep rmw_fastrtps' defaults.
-FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="crane_twin_fast_discovery" is_default_profile="true">
-    <rtps>
-      <builtin>
-        <discovery_config>
-          <initialAnnouncements><count>10</count><period><nanosec>50000000</nanosec></period></initialAnnouncements>
-          <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
-        </discovery_config>
-      </builtin>
-    </rtps>
-  </participant>
-</profiles>
-"""
+#: Fast DDS profile of the nodes, a share file: participants announce themselves
+#: every 0.25 s (default 3 s) after a 10 x 50 ms initial burst, so nodes started
+#: apart find each other at once; reliable writers send heartbeats every 0.1 s
+#: (default 3 s), so their samples are acknowledged and let go as they stream
+#: instead of 3 s at a time. Transports and everything else keep rmw_fastrtps'
+#: defaults.
+FASTDDS_PROFILE = "config/fastdds_profile.xml"
 
 
 def child_env(logs: Path) -> dict:
-    """Environment of the nodes: localhost discovery, fast discovery and the
+    """Environment of the nodes: localhost discovery, the Fast DDS profile (fast
+    discovery, 0.1 s heartbeats of reliable writers; copied into ``logs``) and the
     Fast DDS publication mode (each unless the user set it).
 
     Publication mode: synchronous. The nodes share one process, where Fast
@@ -184,7 +173,7 @@ def child_env(logs: Path) -> dict:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if not (env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or env.get("FASTDDS_DEFAULT_PROFILES_FILE")):
         profile = logs / "fastdds_profile.xml"
-        profile.write_text(FASTDDS_PROFILE)
+        profile.write_bytes(share_file(FASTDDS_PROFILE).read_bytes())
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
