@@ -31,6 +31,8 @@ DRIVES = ("psi_c1", "psi_c2", "psi_c3", "z_c4", "psi_c7")
 #: cycle's first knot); the E cases start at [pi, 25 deg, 60 deg, 2.43 m, 0].
 F_CASE_START = [0.0, math.radians(25.0), math.radians(60.0), 4.03, 0.0]
 NS = 1_000_000_000
+#: The longest the executor waits [s of wall time] before it looks whether a stop signal came.
+STOP_CHECK_S = 0.2
 
 # What the twin's drive_setpoints subscription and its recorder take:
 # reliable, and transient-local so that the recorder keeps the answers too.
@@ -104,11 +106,12 @@ def main(args=None):
     node, code = None, 0
     try:
         node = ExampleController()
-        # Not rclpy.spin(node): it waits without a timeout, and a SIGINT or SIGTERM whose
-        # shutdown of the context lands just after the executor looked at it leaves that wait
-        # unwoken; spun with a timeout, the loop sees the shutdown within 0.2 s.
-        while rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.2)
+        # rclpy.spin waits without a timeout, and a SIGINT or SIGTERM whose shutdown of the
+        # context lands just after the executor looked at it would leave that wait unwoken:
+        # a timer ends every wait within 0.2 s, so the shutdown is seen (a spin_once loop
+        # with a timeout would too, but it builds an rcl timer for every wait).
+        node.create_timer(STOP_CHECK_S, lambda: None)
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as error:  # a bad parameter, or the twin is not where this controller starts
