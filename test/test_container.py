@@ -88,3 +88,13 @@ def test_sigint_ends_the_spin_after_the_callback_in_progress_not_inside_it():
     assert proc.returncode == 0, err
     assert out.splitlines() == ["callback finished", "shutdown ran"], (out, err)
     assert "Traceback" not in err, err
+
+
+def test_receive_priority_is_taken_off_the_front_of_the_arguments():
+    from crane_twin.nodes.container import parse_receive_priority
+    assert parse_receive_priority(["--ros-args", "-p", "x:=1"]) == (0, ["--ros-args", "-p", "x:=1"])
+    assert parse_receive_priority(["--receive-priority", "45", "--ros-args"]) == (45, ["--ros-args"])
+    for bad in (["--receive-priority"], ["--receive-priority", "0"], ["--receive-priority", "100"],
+                ["--receive-priority", "x"]):
+        with pytest.raises(ValueError, match="integer 1-99"):
+            parse_receive_priority(bad)

@@ -242,6 +242,34 @@ def test_real_time_mode_paces_simulation_to_the_wall_clock(tmp_path):
     if "SCHED_FIFO priority 50" in log:  # where SCHED_FIFO is permitted (see the test below)
         m = re.search(r"the process's (\d+) other threads \(executor, Fast DDS\) at 45(; refused: .*)?$", log, re.M)
         assert m and int(m.group(1)) >= 5 and not m.group(2), log[-3000:]
+        # ... and so are the consumers' shared-memory receive threads, which hold their port's lock.
+        consumers = (tmp_path / "logs" / "consumers.log").read_text()
+        m = re.search(r"^\[comfort\+recorder\] Fast DDS receive threads at SCHED_FIFO 45: (.*)$", consumers, re.M)
+        assert m and "dds.shm." in m.group(1) and "refused" not in m.group(1), consumers[-3000:]
+
+
+def test_the_consumers_process_in_real_time_is_batch_scheduled_and_niced():
+    """What crane-twin run starts its consumers with in real time: SCHED_BATCH (no wake-up
+    preemption of the pacing thread) and nice 5 (a controller beside the twin comes first)."""
+    from crane_twin.cli.run import CONSUMERS_NICE, _batch_and_die_with_parent
+    probe = "import os; print(os.sched_getscheduler(0) == os.SCHED_BATCH, os.nice(0))"
+    out = subprocess.run([sys.executable, "-c", probe], preexec_fn=_batch_and_die_with_parent, capture_output=True,
+                         text=True, timeout=60)
+    assert out.stdout.split() == ["True", str(os.nice(0) + CONSUMERS_NICE)], out.stderr
+
+
+def test_the_consumers_receive_threads_get_the_simulators_helper_priority(tmp_path):
+    """Below the pacing thread's real_time_priority as the parameter files set it; none if it is 0."""
+    from crane_twin.cli.run import consumers_receive_priority, nodes_config_path
+    base = nodes_config_path()
+    assert consumers_receive_priority([base]) == 45
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("simulator:\n  ros__parameters:\n    real_time_priority: 80\n")
+    assert consumers_receive_priority([base, mine]) == 75
+    off = tmp_path / "off.yaml"
+    off.write_text("/**:\n  ros__parameters:\n    real_time_priority: 0\n")
+    assert consumers_receive_priority([base, mine, off]) == 0
+    assert consumers_receive_priority([base, off, mine]) == 75
 
 
 def _simulator_alone(*params, prefix=(), timeout=120):

@@ -47,6 +47,7 @@ from crane_twin.cases import DEFAULT_CASE, parse_case
 from crane_twin.cli.options import add_out_arguments, number
 from crane_twin.cycle import RUN_DURATION_S
 from crane_twin.errors import ConfigError, CraneTwinError
+from crane_twin.nodes.rtsched import REAL_TIME_PRIORITY, RECEIVE_PRIORITY_OPTION, helper_priority
 from crane_twin.nodes.runid import new_run_id
 from crane_twin.outputs import check_target, commit_directory, new_staging, partial_folder
 from crane_twin.share import share_file
@@ -64,8 +65,12 @@ NODES = ("simulator", "trajectory", "comfort", "recorder")
 #: against 9 ms in separate processes, docs/ros.md "One process").
 ONE_PROCESS = (("nodes", NODES + ("viewer",)),)
 REAL_TIME_PROCESSES = (("simulator", ("simulator", "trajectory")), ("consumers", ("comfort", "recorder", "viewer")))
-#: Processes started SCHED_BATCH in real time (see _batch_and_die_with_parent).
+#: Processes started SCHED_BATCH and niced in real time (see _batch_and_die_with_parent), whose
+#: Fast DDS receive threads run at the simulator's helper priority (consumers_receive_priority).
 REAL_TIME_BATCH = ("consumers",)
+#: Their nice value: they yield to ordinary processes (a user's controller) when the cores are
+#: short; what they take is buffered (keep-all, a 1 s flow window), what a controller misses is lost.
+CONSUMERS_NICE = 5
 #: Wall time [s] the nodes get to exit after SIGINT before they are killed.
 STOP_GRACE_S = 10.0
 #: ROS domain IDs a user may choose (rmw_fastrtps accepts 0-232).
@@ -182,17 +187,35 @@ def child_env(logs: Path) -> dict:
 
 
 def _batch_and_die_with_parent():
-    """preexec_fn of the consumers in real time: :func:`_die_with_parent`, and SCHED_BATCH.
+    """preexec_fn of the consumers in real time: :func:`_die_with_parent`, SCHED_BATCH and nice.
 
-    A batch process gets the same share of the CPU but does not preempt
-    others when it wakes, so the simulator's pacing thread is not kept
-    waiting behind a consumer's burst of intake (no privilege needed).
+    A batch process does not preempt others when it wakes, so the
+    simulator's pacing thread is not kept waiting behind a consumer's burst
+    of intake; at nice :data:`CONSUMERS_NICE` it also yields its share of the
+    CPU to ordinary processes, a controller beside the twin among them (no
+    privilege needed for either). Their threads, Fast DDS's included, inherit both.
     """
     _die_with_parent()
     try:
         os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        os.nice(CONSUMERS_NICE)
     except (AttributeError, OSError):  # not Linux: normal scheduling
         pass
+
+
+def consumers_receive_priority(param_files) -> int:
+    """SCHED_FIFO priority of the consumers' Fast DDS receive threads in real time (0: leave them).
+
+    The simulator's pacing thread waits for a receive thread of theirs that
+    holds its shared-memory port's lock (docs/ros.md, "What the pacing
+    thread waited for"); at normal priority a busy core preempted it there.
+    It gets the priority of the simulator's own helpers, below the pacing
+    thread's ``real_time_priority`` as the parameter files set it; none if that is 0.
+    """
+    from crane_twin.nodes.paramfile import load_ros_parameter_file, node_parameter
+    trees = [load_ros_parameter_file(p) for p in param_files]
+    pacing = node_parameter(trees, "simulator", "real_time_priority", REAL_TIME_PRIORITY)
+    return helper_priority(pacing) if isinstance(pacing, int) and 0 < pacing <= 99 else 0
 
 
 def _die_with_parent():
@@ -383,12 +406,16 @@ def _run_nodes(args, staging, target, keep, ros, signals):
     children = []
     wall0 = time.monotonic()
     try:
+        receive = consumers_receive_priority([base, *args.params]) if args.real_time else 0
         for log, group in groups:
-            argv = [sys.executable, "-m", "crane_twin.nodes.container", ",".join(group), "--ros-args", *files]
+            batch = args.real_time and log in REAL_TIME_BATCH
+            options = [RECEIVE_PRIORITY_OPTION, str(receive)] if batch and receive else []
+            argv = [sys.executable, "-m", "crane_twin.nodes.container", ",".join(group), *options, "--ros-args",
+                    *files]
             with _spawning():
                 children.append(Child(group, argv, env, staging / "logs" / f"{log}.log",
                                       shown_log_path=keep / "logs" / f"{log}.log",
-                                      batch=args.real_time and log in REAL_TIME_BATCH))
+                                      batch=batch))
         mode = " in real time" if args.real_time else " in lock-step" if args.lockstep else ""
         where = " + ".join(", ".join(group) for _, group in groups)
         print(f"crane-twin run: {args.case}, {args.duration:g} s{mode}, nodes {where} "

@@ -14,7 +14,10 @@ from __future__ import annotations
 from crane_twin.errors import ConfigError
 from crane_twin.safeyaml import load_yaml_file
 
-__all__ = ["load_ros_parameter_file"]
+__all__ = ["load_ros_parameter_file", "node_parameter"]
+
+#: Node keys of a parameter file that match every node (rcl's wildcards).
+_WILDCARDS = ("/**", "**", "/*", "*")
 
 
 def load_ros_parameter_file(path) -> dict:
@@ -49,3 +52,25 @@ def load_ros_parameter_file(path) -> dict:
         if not isinstance(params, dict):
             raise ConfigError(f"{path}: node {node!r}: {layout}")
     return tree
+
+
+def node_parameter(trees, node: str, name: str, default):
+    """The value of parameter ``name`` of the root-namespace node ``node`` in parameter files.
+
+    Parameters
+    ----------
+    trees : sequence of dict
+        :func:`load_ros_parameter_file` results, in the order rcl loads them
+        (a later file overrides an earlier one; within a file, the node's own
+        section overrides a wildcard's).
+    node, name : str
+    default
+        Returned if no file sets it.
+    """
+    value = default
+    for tree in trees:
+        for key in (*_WILDCARDS, node, "/" + node):
+            params = (tree.get(key) or {}).get("ros__parameters") if isinstance(tree.get(key), dict) else None
+            if isinstance(params, dict) and name in params:
+                value = params[name]
+    return value

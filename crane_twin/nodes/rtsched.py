@@ -19,9 +19,26 @@ from pathlib import Path
 
 from crane_twin.errors import ConfigError
 
-__all__ = ["allowed_cpus", "check_cpu_affinity", "pin_threads", "process_threads", "raise_threads", "set_fifo"]
+__all__ = ["HELPER_PRIORITY_GAP", "REAL_TIME_PRIORITY", "RECEIVE_PRIORITY_OPTION", "allowed_cpus",
+           "check_cpu_affinity", "helper_priority", "pin_threads", "process_threads", "raise_threads", "set_fifo"]
 
 _TASKS = Path("/proc/self/task")
+#: SCHED_FIFO priority of the simulator's real-time pacing thread (ros2_control's
+#: controller manager uses 50 likewise, and likewise only warns if refused).
+REAL_TIME_PRIORITY = 50
+#: The threads the pacing thread waits on run at SCHED_FIFO this much below it: above every
+#: ordinary thread, so that the GIL or a Fast DDS lock it waits for is not held by a preempted
+#: thread. They are the simulator process's other threads and the consumers' process's
+#: shared-memory receive threads (which hold their port's lock while they take a message).
+HELPER_PRIORITY_GAP = 5
+#: The container's option (before ``--ros-args``) that puts its Fast DDS shared-memory receive
+#: threads at a SCHED_FIFO priority (crane_twin.nodes.container); here so the CLI needs no rclpy.
+RECEIVE_PRIORITY_OPTION = "--receive-priority"
+
+
+def helper_priority(pacing_priority: int) -> int:
+    """SCHED_FIFO priority of the threads the pacing thread (at ``pacing_priority``) waits on."""
+    return max(1, pacing_priority - HELPER_PRIORITY_GAP)
 
 
 def set_fifo(tid: int, priority: int) -> None:

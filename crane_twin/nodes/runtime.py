@@ -27,6 +27,7 @@ from rclpy.executors import (
 
 from crane_twin.errors import ConfigError, CraneTwinError
 from crane_twin.nodes.flow import THREAD_CPU_S
+from crane_twin.nodes.rtsched import raise_threads
 
 __all__ = ["run_node", "run_nodes", "NodeFailure", "reject_undeclared_parameters", "EXIT_USER_ERROR"]
 
@@ -122,7 +123,17 @@ class _SigintAtCallbackEnd:
         self.received = True
 
 
-def run_nodes(factories, label, args=None) -> int:
+def raise_receive_threads(priority: int, label: str) -> None:
+    """Fast DDS's shared-memory receive threads of this process at SCHED_FIFO ``priority``; one line says
+    which (or why not: a refusal is a warning, the nodes run on with normal scheduling)."""
+    raised, refused = raise_threads(priority, prefixes=("dds.shm.",))
+    line = (f"[{label}] Fast DDS receive threads at SCHED_FIFO {priority}: {', '.join(raised) or 'none found'}"
+            + (f"; refused: {', '.join(refused)} (grant CAP_SYS_NICE or an rtprio limit, docs/ros.md)"
+               if refused else ""))
+    print(line, file=sys.stderr, flush=True)
+
+
+def run_nodes(factories, label, args=None, receive_priority=0) -> int:
     """Several nodes in one process and one executor (a component container); return the exit code.
 
     Why one process (``crane-twin run``): every interpreter costs ~1 CPU-s
@@ -142,6 +153,9 @@ def run_nodes(factories, label, args=None) -> int:
     args : list of str, optional
         Command line for ``rclpy.init`` (``--ros-args``: parameter files
         whose per-node sections apply to each node by its name).
+    receive_priority : int, optional
+        If > 0, SCHED_FIFO priority of the process's Fast DDS shared-memory
+        receive threads once the nodes are built (:func:`raise_receive_threads`).
 
     Returns
     -------
@@ -169,6 +183,8 @@ def run_nodes(factories, label, args=None) -> int:
         for name, factory in factories.items():
             nodes[name] = factory()
             executor.add_node(nodes[name])
+        if receive_priority > 0:
+            raise_receive_threads(receive_priority, label)
         # What start-up allocated (imports, the model, the filters) lives as
         # long as the nodes; frozen out of the collector, it is not scanned
         # again by every full collection (tens of ms that stop all threads).

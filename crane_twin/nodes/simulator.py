@@ -68,7 +68,7 @@ from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
-from crane_twin.nodes.rtsched import check_cpu_affinity, pin_threads, raise_threads, set_fifo
+from crane_twin.nodes.rtsched import REAL_TIME_PRIORITY, check_cpu_affinity, helper_priority, pin_threads, raise_threads, set_fifo
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.visuals import TwinVisuals
 from crane_twin.robot.frames import LOAD_TOPICS
@@ -114,20 +114,6 @@ REAL_TIME_GATE_POLL_NS = 50_000_000
 #: Longest sleep of the pacing thread before it looks at its stop flag [s]: a block is due
 #: within 2 ms, so this only bounds a stop during a long wait (the start).
 PACING_SLEEP_MAX_S = 0.05
-#: SCHED_FIFO priority of the real-time pacing thread (ros2_control's
-#: controller manager uses 50 likewise, and likewise only warns if refused).
-REAL_TIME_PRIORITY = 50
-#: The other threads of the simulator's process in real time run at SCHED_FIFO this much
-#: below the pacing thread: above every ordinary thread, so that the GIL or a Fast DDS lock
-#: the pacing thread waits for is not held by a preempted thread (crane_twin.nodes.rtsched).
-HELPER_PRIORITY_GAP = 5
-
-
-def helper_priority(pacing_priority: int) -> int:
-    """SCHED_FIFO priority of the threads the pacing thread (at ``pacing_priority``) waits on."""
-    return max(1, pacing_priority - HELPER_PRIORITY_GAP)
-
-
 #: Python's GIL switch interval in real time [s] (default 0.005).
 GIL_SWITCH_INTERVAL_S = 0.0005
 
