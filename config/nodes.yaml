@@ -32,7 +32,7 @@ simulator:
     angular_velocity_variance: 0.0
     linear_acceleration_variance: 0.0
     lag_file: ""
-    real_time_priority: 50       # real time: SCHED_FIFO of the pacing thread, its process's other threads 5 below (CAP_SYS_NICE); 0 = normal
+    real_time_priority: 50       # real time: SCHED_FIFO of the pacing thread; its process's other threads and the consumers' receive threads 5 below (CAP_SYS_NICE); 0 = normal
     cpu_affinity: [-1]           # real time: CPUs of the simulator's process (beside a busy core, the busy one, docs/ros.md); [-1] = any
     markers_rate_hz: 30.0        # /crane/markers [Hz of sim time]; 0 = none
     marker_scale: 0.2            # acceleration arrows [m per m/s^2]
