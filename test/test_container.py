@@ -98,3 +98,13 @@ def test_receive_priority_is_taken_off_the_front_of_the_arguments():
                 ["--receive-priority", "x"]):
         with pytest.raises(ValueError, match="integer 1-99"):
             parse_receive_priority(bad)
+
+
+def test_receive_threads_that_cannot_be_raised_are_named_with_the_remedy(monkeypatch, capsys):
+    from crane_twin.nodes import runtime
+    monkeypatch.setattr(runtime, "raise_threads", lambda priority, prefixes: (
+        ["dds.shm.7001"], [f"dds.shm.27163 ({priority}: Operation not permitted)"]))
+    runtime.raise_receive_threads(45, "comfort+recorder")
+    line = capsys.readouterr().err.strip()
+    assert line == ("[comfort+recorder] Fast DDS receive threads at SCHED_FIFO 45: dds.shm.7001; refused: "
+                    "dds.shm.27163 (45: Operation not permitted) (grant CAP_SYS_NICE or an rtprio limit, docs/ros.md)")
