@@ -6,6 +6,8 @@ import sys
 import threading
 import xml.etree.ElementTree as ET
 
+import pytest
+
 from crane_twin.cli.run import FASTDDS_PROFILE, child_env
 from crane_twin.share import share_file
 
@@ -48,7 +50,8 @@ def test_the_profile_names_the_default_writer_heartbeat_and_the_participant_anno
     assert int(lease.find("p:nanosec", NS).text) == 250_000_000
 
 
-def test_a_nodes_reliable_samples_are_acknowledged_within_a_fraction_of_a_second(context, tmp_path):
+@pytest.mark.wallclock  # a bound on wall time (loose: ~0.1 s against 0.5): after the parallel part, alone
+def test_a_nodes_reliable_samples_are_acknowledged_within_a_fraction_of_a_second(context, tmp_path, monkeypatch):
     """Fast DDS's readers acknowledge only when a heartbeat asks; at its default period, 3 s, each
     batch waited 2.6-3.0 s for its acknowledgement here (and a keep-all writer held 3 s of samples).
     With the nodes' profile, ~0.1 s."""
@@ -69,11 +72,14 @@ def test_a_nodes_reliable_samples_are_acknowledged_within_a_fraction_of_a_second
 
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
+    # The profile crane-twin run gives, not one the developer's shell may name.
+    monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE", raising=False)
+    monkeypatch.delenv("FASTDDS_DEFAULT_PROFILES_FILE", raising=False)
     env = child_env(tmp_path)
     assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(tmp_path / "fastdds_profile.xml")
     try:
         done = subprocess.run([sys.executable, "-c", PUBLISHER], env=env, capture_output=True, text=True,
-                              timeout=60)
+                              timeout=120)  # the script's own bound: 20 s to match, 10 x 5 s
     finally:
         stop.set()
         spinner.join()

@@ -255,21 +255,31 @@ def test_the_consumers_process_in_real_time_is_batch_scheduled_and_niced():
     probe = "import os; print(os.sched_getscheduler(0) == os.SCHED_BATCH, os.nice(0))"
     out = subprocess.run([sys.executable, "-c", probe], preexec_fn=_batch_and_die_with_parent, capture_output=True,
                          text=True, timeout=60)
-    assert out.stdout.split() == ["True", str(os.nice(0) + CONSUMERS_NICE)], out.stderr
+    assert out.stdout.split() == ["True", str(min(19, os.nice(0) + CONSUMERS_NICE))], out.stderr
 
 
 def test_the_consumers_receive_threads_get_the_simulators_helper_priority(tmp_path):
-    """Below the pacing thread's real_time_priority as the parameter files set it; none if it is 0."""
+    """Below the pacing thread's real_time_priority as rclpy resolves it from the parameter files
+    (a later file overrides an earlier one; the node's own section beats a wildcard in any file);
+    none if it is 0."""
     from crane_twin.cli.run import consumers_receive_priority, nodes_config_path
-    base = nodes_config_path()
+    base = nodes_config_path()  # simulator: real_time_priority: 50
     assert consumers_receive_priority([base]) == 45
     mine = tmp_path / "mine.yaml"
     mine.write_text("simulator:\n  ros__parameters:\n    real_time_priority: 80\n")
     assert consumers_receive_priority([base, mine]) == 75
     off = tmp_path / "off.yaml"
-    off.write_text("/**:\n  ros__parameters:\n    real_time_priority: 0\n")
+    off.write_text("simulator:\n  ros__parameters:\n    real_time_priority: 0\n")
     assert consumers_receive_priority([base, mine, off]) == 0
-    assert consumers_receive_priority([base, off, mine]) == 75
+    # A wildcard does not beat the simulator's own section in config/nodes.yaml (rclpy's rule) ...
+    wild = tmp_path / "wild.yaml"
+    wild.write_text("/**:\n  ros__parameters:\n    real_time_priority: 80\n")
+    assert consumers_receive_priority([base, wild]) == 45
+    # ... nor does a later file's wildcard beat an earlier file's own section.
+    assert consumers_receive_priority([base, mine, wild]) == 75
+    nested = tmp_path / "nested.yaml"
+    nested.write_text("/:\n  simulator:\n    ros__parameters:\n      real_time_priority: 60\n")
+    assert consumers_receive_priority([base, nested]) == 55
 
 
 def _simulator_alone(*params, prefix=(), timeout=120):

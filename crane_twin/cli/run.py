@@ -198,9 +198,10 @@ def _batch_and_die_with_parent():
     _die_with_parent()
     try:
         os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-        os.nice(CONSUMERS_NICE)
-    except (AttributeError, OSError):  # not Linux: normal scheduling
+    except (AttributeError, OSError):  # not Linux, or refused: normal scheduling
         pass
+    with contextlib.suppress(OSError):  # a raise of nice needs no privilege; kept as is if refused
+        os.nice(CONSUMERS_NICE)
 
 
 def consumers_receive_priority(param_files) -> int:

@@ -16,8 +16,8 @@ from crane_twin.safeyaml import load_yaml_file
 
 __all__ = ["load_ros_parameter_file", "node_parameter"]
 
-#: Node keys of a parameter file that match every node (rcl's wildcards).
-_WILDCARDS = ("/**", "**", "/*", "*")
+#: Node keys of a parameter file that match every node: rclpy applies ``/**`` (rcl may keep it as ``**``).
+_WILDCARDS = ("/**", "**")
 
 
 def load_ros_parameter_file(path) -> dict:
@@ -54,23 +54,42 @@ def load_ros_parameter_file(path) -> dict:
     return tree
 
 
+def _sections(tree: dict, node: str):
+    """(wildcard sections, the node's own sections) of one parameter file's tree: ``ros__parameters`` dicts."""
+    def params(body):
+        p = body.get("ros__parameters") if isinstance(body, dict) else None
+        return p if isinstance(p, dict) else None
+    wild = [params(tree.get(k)) for k in _WILDCARDS]
+    own = [params(tree.get(k)) for k in (node, "/" + node)]
+    root = tree.get("/")  # the namespace level: /: {node: {ros__parameters: ...}}
+    if isinstance(root, dict):
+        wild += [params(root.get(k)) for k in ("**",)]
+        own.append(params(root.get(node)))
+    return [w for w in wild if w is not None], [o for o in own if o is not None]
+
+
 def node_parameter(trees, node: str, name: str, default):
-    """The value of parameter ``name`` of the root-namespace node ``node`` in parameter files.
+    """The value rclpy gives parameter ``name`` of the root-namespace node ``node`` from parameter files.
+
+    rcl merges the files in order (a later one overrides an earlier one);
+    rclpy then takes the wildcard (``/**``) values and puts the node's own on
+    top, so the node's own section in any file beats a wildcard in any file.
 
     Parameters
     ----------
     trees : sequence of dict
-        :func:`load_ros_parameter_file` results, in the order rcl loads them
-        (a later file overrides an earlier one; within a file, the node's own
-        section overrides a wildcard's).
+        :func:`load_ros_parameter_file` results, in the order given to rcl.
     node, name : str
     default
         Returned if no file sets it.
     """
-    value = default
+    wild, own = [], []
     for tree in trees:
-        for key in (*_WILDCARDS, node, "/" + node):
-            params = (tree.get(key) or {}).get("ros__parameters") if isinstance(tree.get(key), dict) else None
-            if isinstance(params, dict) and name in params:
-                value = params[name]
+        w, o = _sections(tree, node)
+        wild += w
+        own += o
+    value = default
+    for params in (*wild, *own):
+        if name in params:
+            value = params[name]
     return value
