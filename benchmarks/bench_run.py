@@ -25,7 +25,9 @@ alternating, with the ratios):
   ``/crane/joint_states``: the run's own lag report (|sim - wall| p50 / p99
   / max) and what the controller received, as a share of the published
   rates (1 kHz, 100 Hz) per whole wall second of the integration phase
-  (worst second and median), and its CPU. A checkout with ``--wait-for``
+  (worst second and median), and its CPU; with several rounds, how many met
+  every threshold of issue 15's item 2, in all and among the calm ones
+  (steal <= 0.2 %, :data:`CALM_STEAL`). A checkout with ``--wait-for``
   is run with ``--wait-for bench_controller``, so the run starts once the
   controller's subscriptions are matched.
 """
@@ -341,6 +343,23 @@ def print_real_time(results, cols, args):
                       f"{spread([r['joint_states'][0] and 100 * r['joint_states'][0] for r in runs], '.1f')} %, "
                       f"the twin {spread([sum(r['nodes'].values()) / args.real_time_duration for r in runs], '.3f')} "
                       f"CPU-s/s, the controller {spread([r['controller_cpu_s'] / args.real_time_duration for r in runs], '.3f')}")
+                calm = [r for r in runs if r["steal"] is not None and r["steal"] <= CALM_STEAL]
+                print(f"  {'':18s} every threshold of issue 15's item 2 in {sum(map(meets_item_2, runs))} of "
+                      f"{len(runs)} rounds; in {sum(map(meets_item_2, calm))} of the {len(calm)} with steal "
+                      f"<= {100 * CALM_STEAL:g} %")
+
+
+#: A round's steal share up to which the host counts as calm: at 1-2 % the lag's p99 already
+#: passes 2 ms in most rounds, whatever the code.
+CALM_STEAL = 0.002
+
+
+def meets_item_2(r) -> bool:
+    """Issue 15's item 2 in one round: |sim - wall| p99 < 2 ms and max < 5 ms, and the controller
+    got >= 95 % of the seat Imu and >= 98 % of the joint states in its worst whole wall second."""
+    imu, joints = r["imu"][0], r["joint_states"][0]
+    return (r["lag"]["p99_ms"] < 2.0 and r["lag"]["max_ms"] < 5.0 and imu is not None and imu >= 0.95
+            and joints is not None and joints >= 0.98)
 
 def _median(values):
     values = [v for v in values if v is not None]
