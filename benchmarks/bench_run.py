@@ -47,6 +47,9 @@ from pathlib import Path
 
 CLI = "import sys; from crane_twin.cli import main; sys.exit(main())"
 EXIT_LINE = re.compile(r"\[([\w+]+)\] exit (-?\d+): ([\d.]+) s wall, ([\d.]+) s user \+ ([\d.]+) s system")
+#: A round's steal share up to which the host counts as calm: at 1-2 % the lag's p99 already
+#: passes 2 ms in most rounds, whatever the code.
+CALM_STEAL = 0.002
 LOG_TIME = re.compile(r"\[(\d+\.\d+)\] \[simulator\]: consumers matched, integrating")
 
 CONTROLLER = r'''
@@ -349,17 +352,13 @@ def print_real_time(results, cols, args):
                       f"<= {100 * CALM_STEAL:g} %")
 
 
-#: A round's steal share up to which the host counts as calm: at 1-2 % the lag's p99 already
-#: passes 2 ms in most rounds, whatever the code.
-CALM_STEAL = 0.002
-
-
 def meets_item_2(r) -> bool:
     """Issue 15's item 2 in one round: |sim - wall| p99 < 2 ms and max < 5 ms, and the controller
     got >= 95 % of the seat Imu and >= 98 % of the joint states in its worst whole wall second."""
     imu, joints = r["imu"][0], r["joint_states"][0]
     return (r["lag"]["p99_ms"] < 2.0 and r["lag"]["max_ms"] < 5.0 and imu is not None and imu >= 0.95
             and joints is not None and joints >= 0.98)
+
 
 def _median(values):
     values = [v for v in values if v is not None]

@@ -262,7 +262,12 @@ def test_the_consumers_receive_threads_get_the_simulators_helper_priority(tmp_pa
     """Below the pacing thread's real_time_priority as rclpy resolves it from the parameter files
     (a later file overrides an earlier one; the node's own section beats a wildcard in any file);
     none if it is 0."""
-    from crane_twin.cli.run import consumers_receive_priority, nodes_config_path
+    from crane_twin.cli.run import consumers_receive_priority as from_trees
+    from crane_twin.cli.run import nodes_config_path
+    from crane_twin.nodes.paramfile import load_ros_parameter_file
+
+    def consumers_receive_priority(files):
+        return from_trees([load_ros_parameter_file(f) for f in files])
     base = nodes_config_path()  # simulator: real_time_priority: 50
     assert consumers_receive_priority([base]) == 45
     mine = tmp_path / "mine.yaml"

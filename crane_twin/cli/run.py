@@ -204,17 +204,18 @@ def _batch_and_die_with_parent():
         os.nice(CONSUMERS_NICE)
 
 
-def consumers_receive_priority(param_files) -> int:
+def consumers_receive_priority(trees) -> int:
     """SCHED_FIFO priority of the consumers' Fast DDS receive threads in real time (0: leave them).
 
     The simulator's pacing thread waits for a receive thread of theirs that
     holds its shared-memory port's lock (docs/ros.md, "What the pacing
     thread waited for"); at normal priority a busy core preempted it there.
     It gets the priority of the simulator's own helpers, below the pacing
-    thread's ``real_time_priority`` as the parameter files set it; none if that is 0.
+    thread's ``real_time_priority`` as the parameter files set it (``trees``: their
+    :func:`crane_twin.nodes.paramfile.load_ros_parameter_file` contents, in the order
+    given to the nodes); none if that is 0.
     """
-    from crane_twin.nodes.paramfile import load_ros_parameter_file, node_parameter
-    trees = [load_ros_parameter_file(p) for p in param_files]
+    from crane_twin.nodes.paramfile import node_parameter
     pacing = node_parameter(trees, "simulator", "real_time_priority", REAL_TIME_PRIORITY)
     return helper_priority(pacing) if isinstance(pacing, int) and 0 < pacing <= 99 else 0
 
@@ -309,9 +310,10 @@ def _check(args):
     for p in args.params:
         if not p.is_file():
             raise ConfigError(f"--params {p}: no such file")
-    for p in [nodes_config_path(), *args.params]:
-        load_ros_parameter_file(p)  # bounded, strict: one line before any node starts
-    return check_target(args.out, "run", args.overwrite)
+    # Bounded, strict: one line before any node starts. The contents are kept for what the
+    # run itself reads from them (consumers_receive_priority).
+    trees = [load_ros_parameter_file(p) for p in [nodes_config_path(), *args.params]]
+    return check_target(args.out, "run", args.overwrite), trees
 
 
 @contextlib.contextmanager
@@ -361,12 +363,12 @@ def ros_domain(domain_id=None):
 def run(args) -> int:
     # First: from here on SIGINT/SIGTERM stop the run through one path.
     with StopSignals() as signals:
-        target = _check(args)
+        target, param_trees = _check(args)
         with ros_domain(args.domain_id) as (domain, how, leased):
             staging = new_staging(target)
             keep = partial_folder(target)
             try:
-                wall, names = _run_nodes(args, staging, target, keep, (domain, how, leased), signals)
+                wall, names = _run_nodes(args, staging, target, keep, (domain, how, leased), signals, param_trees)
                 return _finish(args, staging, target, wall, names)
             except BaseException as error:
                 signals.stopping = True
@@ -374,10 +376,11 @@ def run(args) -> int:
                 raise
 
 
-def _run_nodes(args, staging, target, keep, ros, signals):
+def _run_nodes(args, staging, target, keep, ros, signals, param_trees):
     """Start the nodes with their outputs in ``staging``, wait for the end, stop them all.
 
-    ``ros`` is :func:`ros_domain`'s ``(id, how chosen, leased)``. Returns
+    ``ros`` is :func:`ros_domain`'s ``(id, how chosen, leased)``; ``param_trees`` the
+    parameter files' contents as :func:`_check` read them. Returns
     the wall time [s] and the node names; raises RunError (a node failed,
     --timeout) or KeyboardInterrupt (SIGINT/SIGTERM) after the stop.
     """
@@ -407,7 +410,7 @@ def _run_nodes(args, staging, target, keep, ros, signals):
     children = []
     wall0 = time.monotonic()
     try:
-        receive = consumers_receive_priority([base, *args.params]) if args.real_time else 0
+        receive = consumers_receive_priority(param_trees) if args.real_time else 0
         for log, group in groups:
             batch = args.real_time and log in REAL_TIME_BATCH
             options = [RECEIVE_PRIORITY_OPTION, str(receive)] if batch and receive else []

@@ -63,7 +63,7 @@ def _sections(tree: dict, node: str):
     own = [params(tree.get(k)) for k in (node, "/" + node)]
     root = tree.get("/")  # the namespace level: /: {node: {ros__parameters: ...}}
     if isinstance(root, dict):
-        wild += [params(root.get(k)) for k in ("**",)]
+        wild.append(params(root.get("**")))
         own.append(params(root.get(node)))
     return [w for w in wild if w is not None], [o for o in own if o is not None]
 
