@@ -17,6 +17,7 @@ Pinocchio keeps one algorithm per file:
 ``outputs.hpp``    per-step reactions, point accelerations, orientations
 ``integrator.hpp`` RK4 over a block of steps
 ``decimate.hpp``   the anti-alias decimator's second-order sections
+``stream.hpp``     the simulator node's block: RK4 steps, then its streams' decimators
 ``setpoints.hpp``  quintic Hermite setpoints from trajectory knots
 ``messages.hpp``   serialized messages of one fixed layout from arrays
 ``bindings.cpp``   the Python module ``crane_twin._core``
@@ -34,6 +35,7 @@ try:
         STATE_SIZE,
         Data,
         Model,
+        StreamBlocks,
         advance_block,
         dynamics,
         energy,
@@ -53,6 +55,6 @@ except ImportError as exc:  # the extension is not built (a fresh checkout on PY
     raise ImportError(f"crane_twin's compiled model core is not built ({exc}); build it with "
                       "`pip install -e .` or `python setup.py build_ext --inplace`") from None
 
-__all__ = ["BUILD_ID", "STATE_SIZE", "Data", "Model", "advance_block", "dynamics", "energy", "evaluate_knots",
+__all__ = ["BUILD_ID", "STATE_SIZE", "Data", "Model", "StreamBlocks", "advance_block", "dynamics", "energy", "evaluate_knots",
            "evaluate_state", "fill_messages", "frames", "kinematics_and_bias", "lugre_advance", "lugre_stage",
            "prescribed_motion", "quaternion", "sos_decimate", "spring_pulled_mass"]

@@ -28,7 +28,7 @@ import numpy as np
 from crane_twin import kernels
 from crane_twin.model import diskcache
 
-__all__ = ["Decimator", "antialias_sos"]
+__all__ = ["Decimator", "antialias_design", "antialias_sos"]
 
 ORDER = 8
 STOPBAND_DB = 80.0
@@ -95,6 +95,20 @@ def antialias_sos(factor: int):
     :func:`scipy.signal.cheby2` (from the cache when it holds it, bit for bit).
     """
     return _design(int(factor))[0].copy()
+
+
+def antialias_design(factor: int):
+    """The filter of a :class:`Decimator` by ``factor``: sections (s, 6) and their unit steady state (s, 2).
+
+    Copies; factor 1 (samples pass unfiltered) has no sections, (0, 6) and (0, 2).
+    """
+    factor = int(factor)
+    if factor < 1:
+        raise ValueError(f"decimation factor must be >= 1, got {factor}")
+    if factor == 1:
+        return np.empty((0, 6)), np.empty((0, 2))
+    sos, zi = _design(factor)
+    return sos.copy(), zi.copy()
 
 
 class Decimator:

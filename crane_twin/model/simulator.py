@@ -442,14 +442,9 @@ class Simulator:
             arrays behind the :class:`StepBlock` fields (``o_drv`` is
             ``drive_effort``, ``o_acc[:, k]`` is ``acceleration[LOCATIONS[k]]``, ...).
         """
-        dpos = np.ascontiguousarray(drive_pos, dtype=float)
-        dvel = np.ascontiguousarray(drive_vel, dtype=float)
-        if dpos.ndim != 2 or dpos.shape[1] != 5 or dpos.shape[0] % 2 != 1 or dvel.shape != dpos.shape:
-            raise ValueError(f"drive_pos and drive_vel must both have shape (2n+1, 5), got {dpos.shape} and {dvel.shape}")
-        n = (dpos.shape[0] - 1) // 2
+        dpos, dvel, n = self._drive_input(drive_pos, drive_vel)
         if out is not None and out["o_q"].shape[0] != n:
             raise ValueError(f"out holds blocks of {out['o_q'].shape[0]} steps, not {n}")
-        self._ensure_cache(dpos[0], dvel[0])
         if out is None:
             out = dict(
                 o_q=np.empty((n, 19)), o_qd=np.empty((n, 19)), o_drv=np.empty((n, 5)), o_f=np.empty((n, 7)),
@@ -458,6 +453,41 @@ class Simulator:
             )
         status = K.advance_block(self._model, self._data, self._state, dpos, dvel, self.step_ns * 1e-9,
                                  *out.values(), self.stats)
+        self._block_done(status, n, dpos, dvel)
+        return out
+
+    def _advance_streams(self, drive_pos, drive_vel, streams):
+        """:meth:`advance`'s integration with its outputs decimated in the compiled core.
+
+        Parameters
+        ----------
+        drive_pos, drive_vel : arrays (2n+1, 5)
+            As for :meth:`advance`.
+        streams : crane_twin.kernels.StreamBlocks
+            The streams' decimators, their state carried from block to block.
+
+        Returns
+        -------
+        accel, quat, joint, effort, loads : arrays
+            What :meth:`crane_twin.kernels.StreamBlocks.advance` returns after its status.
+        """
+        dpos, dvel, n = self._drive_input(drive_pos, drive_vel)
+        status, *streams_out = streams.advance(self._model, self._data, self._state, dpos, dvel, self.step_ns * 1e-9,
+                                               self.stats)
+        self._block_done(status, n, dpos, dvel)
+        return streams_out
+
+    def _drive_input(self, drive_pos, drive_vel):
+        """The drive setpoints as the kernel takes them, the block's steps, and the cached first evaluation."""
+        dpos = np.ascontiguousarray(drive_pos, dtype=float)
+        dvel = np.ascontiguousarray(drive_vel, dtype=float)
+        if dpos.ndim != 2 or dpos.shape[1] != 5 or dpos.shape[0] % 2 != 1 or dvel.shape != dpos.shape:
+            raise ValueError(f"drive_pos and drive_vel must both have shape (2n+1, 5), got {dpos.shape} and {dvel.shape}")
+        self._ensure_cache(dpos[0], dvel[0])
+        return dpos, dvel, (dpos.shape[0] - 1) // 2
+
+    def _block_done(self, status, n, dpos, dvel):
+        """After the kernel's block of ``n`` steps: the error it reported, or the new time and cache key."""
         end_ns = self.time_ns + self.step_ns * n
         if status != 0:
             self._cache_input = None
@@ -465,7 +495,6 @@ class Simulator:
             raise SimulationDiverged(f"{why} within the block ending at t = {end_ns * 1e-9:.4f} s (case {self.case.name})")
         self.time_ns = end_ns
         self._cache_input = (dpos[-1].tobytes(), dvel[-1].tobytes())
-        return out
 
 
 def specific_force(acceleration, orientation, gravity=9.81):

@@ -3,15 +3,20 @@
 numpy only (no rclpy), so that it can be tested against
 :func:`crane_twin.model.simulator.simulate` without a ROS graph. It uses the
 very pieces ``simulate`` uses, in the same arrangement (the same
-interpolator, :meth:`Simulator.advance`'s integration, one :class:`Decimator`
-over the 24 acceleration-rate channels and one over the joint channels,
+interpolator, :meth:`Simulator.advance`'s integration, the same anti-alias
+filter over the 24 acceleration-rate channels and over the joint channels,
 orientation sampled at the decimated instants); the decimators' output does
 not depend on the block sizes, which is why the ROS run equals the
 in-process run. The loads stream (``/crane/loads/<joint>``: each crane
 link's wrench at its joint, in its own frame) has a decimator of its own at
-:data:`crane_twin.model.loads.LOADS_DECIMATION`, as ``simulate``'s. Blocks are packed straight from the kernel's output arrays,
-because at the node's 40-step blocks the repacking, not the arithmetic, is
-what the numpy side costs.
+:data:`crane_twin.model.loads.LOADS_DECIMATION`, as ``simulate``'s.
+
+The integration and the three decimators run in one call of the compiled
+core per block (``crane_twin/model/core/stream.hpp``): in real time the
+node's 2 ms blocks made the numpy glue around the kernel (concatenations,
+three decimator calls, views) cost about a fifth of the pacing thread's
+CPU, measured by ``benchmarks/bench_run.py``. Its filter is
+:class:`crane_twin.model.decimation.Decimator`'s, bit for bit.
 """
 from __future__ import annotations
 
@@ -19,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crane_twin import kernels
 from crane_twin.cycle import DRIVE_JOINT_INDEX, DRIVE_NAMES
-from crane_twin.model.decimation import Decimator
+from crane_twin.model.decimation import antialias_design
 from crane_twin.model.loads import LOADS_DECIMATION
 from crane_twin.model.simulator import COORDINATE_NAMES, DT_NS, LOCATIONS, Simulator
 from crane_twin.runtime.rates import STEP_RATE_HZ, allowed_rates
@@ -28,9 +34,9 @@ from crane_twin.setpoints import SetpointInterpolator
 
 __all__ = ["STEP_RATE_HZ", "StreamBlock", "TwinStream", "allowed_rates", "effort_columns"]
 
-#: Column of each drive among the 19 coordinates (the 6 base coordinates come first).
+#: Column of each drive among the 19 coordinates (the 6 base coordinates come first); the
+#: compiled core's ``6 + DRIVEN[i]`` (model.hpp), which the tests hold to this.
 effort_columns = tuple(6 + j for j in DRIVE_JOINT_INDEX)
-_EFFORT_COLUMNS = np.array(effort_columns)  # as an index array, built once
 
 
 @dataclass
@@ -94,16 +100,17 @@ class TwinStream:
         self.loads_decimation = int(loads_decimation)
         # Holds the cycle's first knot until a trajectory arrives, like simulate's.
         self.interpolator = SetpointInterpolator(DRIVE_NAMES, self.sim.hold_positions())
-        self._dec_acc = Decimator(self.accel_decimation, 24)
-        # q, qd and the drive efforts: the same filter per channel as simulate's
-        # joint decimator (channels are filtered independently).
-        self._dec_joint = Decimator(self.joint_decimation, 19 + 19 + 5)
-        self._dec_loads = Decimator(self.loads_decimation, 21 + 21)  # force then moment, joint by joint, x y z
+        # One decimator over the 24 acceleration-rate channels, one over q, qd and the drive efforts
+        # (the same filter per channel as simulate's joint decimator: channels are filtered
+        # independently), one over the loads (force then moment, joint by joint, x y z); in the
+        # compiled core with the integration, a call per block (crane_twin/model/core/stream.hpp).
+        self._streams = kernels.StreamBlocks(*antialias_design(self.accel_decimation), self.accel_decimation,
+                                             *antialias_design(self.joint_decimation), self.joint_decimation,
+                                             *antialias_design(self.loads_decimation), self.loads_decimation)
         self.steps = 0
         self._n_acc = 0
         self._n_joint = 0
         self._n_loads = 0
-        self._out = None  # the kernel's output arrays of the last block, reused
 
     @property
     def time_ns(self) -> int:
@@ -131,39 +138,21 @@ class TwinStream:
         sim = self.sim
         t = sim.time_ns + (DT_NS // 2) * np.arange(2 * n + 1, dtype=np.int64)
         pos, vel = self.interpolator.sample(t)
-        # The kernel writes into the previous block's output arrays when n repeats
-        # (the node's blocks all have one size): everything below copies out of them.
-        reuse = self._out if self._out is not None and self._out["o_q"].shape[0] == n else None
-        out = self._out = sim._advance_arrays(pos, vel, reuse)
-        # Each block straight from the kernel's (n, ...) arrays: one concatenation,
-        # where gathering the StepBlock's per-location views took one per location.
-        # Channels: acceleration then angular velocity, location by location, x y z.
-        acc = self._dec_acc.process(np.concatenate([out["o_acc"].reshape(n, 12), out["o_angvel"].reshape(n, 12)],
-                                                   axis=1))
-        joint = self._dec_joint.process(np.concatenate([out["o_q"], out["o_qd"], out["o_drv"]], axis=1))
-        loads = self._dec_loads.process(np.concatenate([out["o_rf"].reshape(n, 21), out["o_rm"].reshape(n, 21)],
-                                                       axis=1))
-        # Orientation is sampled at the acceleration instants: the steps (steps + i + 1)
-        # that are multiples of the decimation, i.e. a slice from the first such i.
-        first = -(self.steps + 1) % self.accel_decimation
-        quat = out["o_quat"][first::self.accel_decimation].copy()  # a copy: out is reused
+        acc, quat, joint, effort, loads = sim._advance_streams(pos, vel, self._streams)
         self.steps += n
-        m, k = acc.shape[0], joint.shape[0]
+        m, k, n_loads = acc.shape[0], joint.shape[0], loads.shape[0]
         acc_t = DT_NS * self.accel_decimation * np.arange(self._n_acc + 1, self._n_acc + m + 1, dtype=np.int64)
         joint_t = DT_NS * self.joint_decimation * np.arange(self._n_joint + 1, self._n_joint + k + 1, dtype=np.int64)
-        loads_t = DT_NS * self.loads_decimation * np.arange(self._n_loads + 1, self._n_loads + loads.shape[0] + 1,
+        loads_t = DT_NS * self.loads_decimation * np.arange(self._n_loads + 1, self._n_loads + n_loads + 1,
                                                             dtype=np.int64)
         self._n_acc += m
         self._n_joint += k
-        self._n_loads += loads.shape[0]
-        effort = np.zeros((k, 19))
-        if k:  # most 4 ms blocks have no joint-rate sample
-            effort[:, _EFFORT_COLUMNS] = joint[:, 38:43]
+        self._n_loads += n_loads
         return StreamBlock(
             end_ns=sim.time_ns, accel_time_ns=acc_t,
             acceleration={loc: acc[:, 3 * i:3 * i + 3] for i, loc in enumerate(LOCATIONS)},
             angular_velocity={loc: acc[:, 12 + 3 * i:15 + 3 * i] for i, loc in enumerate(LOCATIONS)},
             orientation={loc: quat[:, i] for i, loc in enumerate(LOCATIONS)},
-            joint_time_ns=joint_t, q=joint[:, :19], qd=joint[:, 19:38], effort=effort,
+            joint_time_ns=joint_t, q=joint[:, :19], qd=joint[:, 19:], effort=effort,
             loads_time_ns=loads_t, force=loads[:, :21].reshape(-1, 7, 3), moment=loads[:, 21:].reshape(-1, 7, 3),
         )

@@ -19,6 +19,7 @@
 #include "outputs.hpp"
 #include "setpoints.hpp"
 #include "single_mass.hpp"
+#include "stream.hpp"
 
 #ifndef CRANE_CORE_BUILD_ID
 #define CRANE_CORE_BUILD_ID "unknown"
@@ -126,6 +127,19 @@ py::array_t<double> copy_of(const double* p, std::initializer_list<py::ssize_t> 
   return a;
 }
 
+// A stream's decimator from its design: sos (sections, 6) and zi (sections, 2), both (0, k) for factor 1.
+StreamDecimator stream_decimator(const py::object& sos, const py::object& zi, py::ssize_t channels,
+                                 py::ssize_t factor, const char* name) {
+  py::ssize_t se[2];
+  const double* s = in(sos, (std::string(name) + " sos").c_str(), {-1, 6}, se);
+  const double* z = in(zi, (std::string(name) + " zi").c_str(), {se[0], 2});
+  if (factor < 1 || (se[0] == 0) != (factor == 1))
+    throw py::value_error(std::string(name) + ": factor " + std::to_string(factor) +
+                          " needs sections (and factor 1 none)");
+  return StreamDecimator(std::vector<double>(s, s + 6 * se[0]), std::vector<double>(z, z + 2 * se[0]), channels,
+                         factor);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, mod) {
@@ -166,6 +180,47 @@ PYBIND11_MODULE(_core, mod) {
       .def_readonly("support_energy", &Data::support_energy)
       .def_readonly("loop_iterations", &Data::loop_iterations)
       .def_readonly("loop_change", &Data::loop_change);
+
+  py::class_<StreamBlocks>(mod, "StreamBlocks",
+                           "The simulator node's streams block after block: RK4 steps, then the Imu, joint and "
+                           "loads decimators (stream.hpp).")
+      .def(py::init([](py::object asos, py::object azi, py::ssize_t afactor, py::object jsos, py::object jzi,
+                       py::ssize_t jfactor, py::object lsos, py::object lzi, py::ssize_t lfactor) {
+             return new StreamBlocks(stream_decimator(asos, azi, ACCEL_CHANNELS, afactor, "accel"),
+                                     stream_decimator(jsos, jzi, JOINT_CHANNELS, jfactor, "joint"),
+                                     stream_decimator(lsos, lzi, LOADS_CHANNELS, lfactor, "loads"));
+           }),
+           py::arg("accel_sos"), py::arg("accel_zi"), py::arg("accel_factor"), py::arg("joint_sos"),
+           py::arg("joint_zi"), py::arg("joint_factor"), py::arg("loads_sos"), py::arg("loads_zi"),
+           py::arg("loads_factor"))
+      .def(
+          "advance",
+          [](StreamBlocks& sb, const Model& m, Data& d, py::object state, py::object dpos, py::object dvel, double h,
+             py::object stats) {
+            py::ssize_t e[2];
+            const double* dp = in(dpos, "dpos", {-1, NDRIVE}, e);
+            if (e[0] % 2 != 1) throw py::value_error("dpos: 2n + 1 rows");
+            const int n = int((e[0] - 1) / 2);
+            const double* dv = in(dvel, "dvel", {e[0], NDRIVE});
+            double* st = out(state, "state", {STATE_SIZE});
+            Stats s{out(stats, "stats", {4})};
+            const py::ssize_t mm = sb.accel().outputs(n), k = sb.joint().outputs(n), l = sb.loads().outputs(n);
+            py::array_t<double> accel({mm, py::ssize_t(ACCEL_CHANNELS)}), quat({mm, py::ssize_t(NPOINT), py::ssize_t(4)});
+            py::array_t<double> joint({k, py::ssize_t(2 * NQ)}), effort({k, py::ssize_t(NQ)});
+            py::array_t<double> loads({l, py::ssize_t(LOADS_CHANNELS)});
+            const StreamOutputs o{accel.mutable_data(), quat.mutable_data(), joint.mutable_data(),
+                                  effort.mutable_data(), loads.mutable_data()};
+            Status status;
+            {
+              py::gil_scoped_release nogil;
+              status = sb.advance(m, d, st, dp, dv, n, h, s, o);
+            }
+            return py::make_tuple(int(status), accel, quat, joint, effort, loads);
+          },
+          py::arg("model"), py::arg("data"), py::arg("state"), py::arg("dpos"), py::arg("dvel"), py::arg("h"),
+          py::arg("stats"),
+          "Integrate n RK4 steps of h [s] (dpos, dvel (2n + 1, 5)) and decimate them: (status as advance_block's, "
+          "accel (m, 24), quat (m, 4, 4), joint (k, 38) q and qd, effort (k, 19), loads (l, 42)).");
 
   mod.def(
       "frames",
