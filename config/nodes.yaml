@@ -33,7 +33,8 @@ simulator:
     linear_acceleration_variance: 0.0
     lag_file: ""
     real_time_priority: 50       # real time: SCHED_FIFO of the pacing thread; its process's other threads and the consumers' receive threads 5 below (CAP_SYS_NICE); 0 = normal
-    cpu_affinity: [-1]           # real time: CPUs of the simulator's process (beside a busy core, the busy one, docs/ros.md); [-1] = any
+    cpu_affinity: [-1]           # real time: CPUs of the simulator's process (beside a busy core, the busy one, docs/ros.md); [-1] = any, see share_busy_cpu
+    share_busy_cpu: true         # real time, cpu_affinity [-1]: on the CPU a CPU-bound process takes at the start, if one does
     markers_rate_hz: 30.0        # /crane/markers [Hz of sim time]; 0 = none
     marker_scale: 0.2            # acceleration arrows [m per m/s^2]
 trajectory:

@@ -81,3 +81,67 @@ parked.set()
 def test_every_thread_of_the_process_is_pinned():
     result = subprocess.run([sys.executable, "-c", _PIN], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0 and result.stdout.strip() == "[] True True", result.stdout + result.stderr
+
+
+_STAT_TEXT = """cpu  300 0 100 600 0 0 0 0 0 0
+cpu0 250 0 50 100 0 0 0 0 0 0
+cpu1 50 0 50 500 0 0 0 0 0 0
+intr 12345
+ctxt 678
+"""
+
+
+def test_cpu_times_reads_busy_and_total_ticks_per_cpu(tmp_path):
+    from crane_twin.nodes.rtsched import cpu_times
+    stat = tmp_path / "stat"
+    stat.write_text(_STAT_TEXT)
+    assert cpu_times(stat) == {0: (300, 400), 1: (100, 600)}
+    assert cpu_times(tmp_path / "absent") is None
+    stat.write_text("cpu0 1 2\n")  # a truncated line: no figures rather than wrong ones
+    assert cpu_times(stat) is None
+
+
+def test_busy_shares_are_the_busy_ticks_over_all_ticks_between_two_readings():
+    from crane_twin.nodes.rtsched import cpu_busy_shares
+    before = {0: (100, 1000), 1: (500, 1000), 2: (7, 70)}
+    after = {0: (190, 1100), 1: (510, 1100), 2: (7, 70)}  # CPU 2: no tick in between (offline)
+    assert cpu_busy_shares(before, after) == {0: 0.9, 1: 0.1}
+
+
+@pytest.mark.parametrize("shares, allowed, chosen", [
+    ({0: 0.02, 1: 1.0}, [0, 1], 1),           # a busy loop on CPU 1
+    ({0: 0.97, 1: 0.30}, [0, 1], 0),
+    ({0: 0.85, 1: 0.55}, [0, 1], None),       # the other one is not free enough
+    ({0: 0.60, 1: 0.10}, [0, 1], None),       # none is taken by a CPU-bound process
+    ({0: 1.0, 1: 1.0}, [0, 1], None),         # all busy: nothing gained
+    ({0: 0.05, 1: 1.0, 2: 0.9, 3: 0.1}, [0, 1, 2, 3], 1),
+    ({0: 0.05, 1: 1.0}, [0], None),           # the busy CPU is not this process's
+    ({0: 1.0}, [0], None),                    # one CPU: nothing to choose
+    ({0: 1.0, 1: 1.0, 2: 0.0}, [0, 1, 2], 0),  # a tie: the lower CPU
+])
+def test_a_cpu_is_chosen_only_when_one_is_taken_and_another_is_free(shares, allowed, chosen):
+    from crane_twin.nodes.rtsched import busy_cpu
+    assert busy_cpu(shares, allowed) == chosen
+
+
+@pytest.mark.skipif(not (hasattr(os, "sched_setaffinity") and len(os.sched_getaffinity(0)) >= 2),
+                    reason="Linux affinity, two CPUs")
+def test_a_busy_loop_pinned_to_a_cpu_is_found_there():
+    import time
+
+    from crane_twin.nodes.rtsched import busy_cpu, cpu_busy_shares, cpu_times
+    cpu = max(os.sched_getaffinity(0))
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                           preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
+    try:
+        time.sleep(0.3)  # the interpreter's start-up done
+        before = cpu_times()
+        time.sleep(0.3)
+        shares = cpu_busy_shares(before, cpu_times())
+    finally:
+        hog.kill()
+        hog.wait()
+    assert shares[cpu] >= 0.8, shares
+    # The other CPUs are free unless this machine is loaded otherwise (another pytest worker).
+    if min(share for c, share in shares.items() if c != cpu) <= 0.5:
+        assert busy_cpu(shares, os.sched_getaffinity(0)) == cpu

@@ -318,7 +318,26 @@ def test_cpu_affinity_puts_every_thread_of_the_simulator_on_the_cpus_given():
     result = _simulator_alone("real_time:=true", f"cpu_affinity:=[{cpu}]")
     assert result.returncode == 0, result.stderr[-3000:]
     log = result.stdout + result.stderr
-    assert f"the process's threads on CPU {cpu}\n" in log and "refused" not in log, log[-3000:]
+    assert f"the process's threads on CPU {cpu} (cpu_affinity)\n" in log and "refused" not in log, log[-3000:]
+
+
+@pytest.mark.wallclock  # a busy loop and SCHED_FIFO threads in real time: alone, after the parallel part
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="a CPU to choose needs two")
+def test_beside_a_busy_loop_the_simulator_runs_on_its_cpu_unless_told_otherwise():
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                           preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
+    try:
+        chosen = _simulator_alone("real_time:=true")
+        left = _simulator_alone("real_time:=true", "share_busy_cpu:=false")
+    finally:
+        hog.kill()
+        hog.wait()
+    assert chosen.returncode == 0 and left.returncode == 0, (chosen.stderr + left.stderr)[-3000:]
+    log = chosen.stdout + chosen.stderr
+    assert f"CPU {cpu} is taken by a CPU-bound process" in log, log[-3000:]
+    assert f"the process's threads on CPU {cpu} (share_busy_cpu)\n" in log, log[-3000:]
+    assert "busy at the start" not in left.stdout + left.stderr and "threads on CPU" not in left.stdout + left.stderr
 
 
 def test_a_cpu_this_process_may_not_use_is_refused_in_one_line():

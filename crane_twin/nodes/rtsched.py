@@ -19,10 +19,12 @@ from pathlib import Path
 
 from crane_twin.errors import ConfigError
 
-__all__ = ["HELPER_PRIORITY_GAP", "REAL_TIME_PRIORITY", "RECEIVE_PRIORITY_OPTION", "allowed_cpus",
-           "check_cpu_affinity", "helper_priority", "pin_threads", "process_threads", "raise_threads", "set_fifo"]
+__all__ = ["BUSY_CPU_SHARE", "HELPER_PRIORITY_GAP", "IDLE_CPU_SHARE", "REAL_TIME_PRIORITY", "RECEIVE_PRIORITY_OPTION",
+           "allowed_cpus", "busy_cpu", "check_cpu_affinity", "cpu_busy_shares", "cpu_times", "helper_priority",
+           "pin_threads", "process_threads", "raise_threads", "set_fifo"]
 
 _TASKS = Path("/proc/self/task")
+_STAT = Path("/proc/stat")
 #: SCHED_FIFO priority of the simulator's real-time pacing thread (ros2_control's
 #: controller manager uses 50 likewise, and likewise only warns if refused).
 REAL_TIME_PRIORITY = 50
@@ -124,6 +126,70 @@ def check_cpu_affinity(name: str, cpus) -> None:
     if not cpus or len(set(cpus)) != len(cpus) or any(c not in allowed for c in cpus):
         raise ConfigError(f"parameter '{name}' = {cpus!r}: give distinct CPUs from {allowed} "
                           "(the ones this process may run on), or [-1] for any")
+
+
+#: A CPU this busy [share of its time] is taken by a CPU-bound process (:func:`busy_cpu`) ...
+BUSY_CPU_SHARE = 0.8
+#: ... when another CPU is at most this busy: one that a controller can have.
+IDLE_CPU_SHARE = 0.5
+
+
+def cpu_times(stat_path=_STAT) -> dict[int, tuple[int, int]] | None:
+    """``{cpu: (busy, total)}`` clock ticks since boot, from ``/proc/stat`` (Linux; None elsewhere).
+
+    Busy is user + nice + system + irq + softirq (guest time is inside user);
+    total adds idle, iowait and steal (the time the hypervisor gave others).
+    """
+    try:
+        lines = Path(stat_path).read_text().splitlines()
+    except OSError:
+        return None
+    times = {}
+    for line in lines:
+        name, _, rest = line.partition(" ")
+        if not (name.startswith("cpu") and name[3:].isdigit()):
+            continue
+        try:
+            user, nice, system, idle, iowait, irq, softirq, steal = (int(v) for v in rest.split()[:8])
+        except ValueError:  # fewer fields (a kernel before 2.6.11): no such machine runs rclpy
+            return None
+        busy = user + nice + system + irq + softirq
+        times[int(name[3:])] = (busy, busy + idle + iowait + steal)
+    return times or None
+
+
+def cpu_busy_shares(before, after) -> dict[int, float]:
+    """Each CPU's busy share [0-1] between two :func:`cpu_times`; CPUs without ticks between them are left out."""
+    shares = {}
+    for cpu, (busy1, total1) in after.items():
+        busy0, total0 = before.get(cpu, (busy1, total1))
+        if total1 > total0:
+            shares[cpu] = (busy1 - busy0) / (total1 - total0)
+    return shares
+
+
+def busy_cpu(shares, allowed) -> int | None:
+    """The CPU a CPU-bound process occupies, if one does: the busiest of ``allowed``.
+
+    Only when it is at least :data:`BUSY_CPU_SHARE` busy and another of
+    ``allowed`` at most :data:`IDLE_CPU_SHARE`: with every CPU busy (or none)
+    placement gains nothing, and the choice is left to the scheduler.
+
+    Parameters
+    ----------
+    shares : dict
+        ``{cpu: busy share}``, :func:`cpu_busy_shares`.
+    allowed : collection of int
+        The CPUs the process may run on.
+    """
+    candidates = {cpu: share for cpu, share in shares.items() if cpu in set(allowed)}
+    if len(candidates) < 2:
+        return None
+    busiest = max(candidates, key=lambda cpu: (candidates[cpu], -cpu))
+    others = [share for cpu, share in candidates.items() if cpu != busiest]
+    if candidates[busiest] >= BUSY_CPU_SHARE and min(others) <= IDLE_CPU_SHARE:
+        return busiest
+    return None
 
 
 def pin_threads(cpus) -> list[str]:

@@ -68,7 +68,20 @@ from crane_twin.nodes.guard import declare_guard
 from crane_twin.nodes.lockstep import LockStep, lockstep_block_steps
 from crane_twin.nodes.params import ParameterSet, check_choice, check_rate
 from crane_twin.nodes.qos import SETPOINT_QOS, STREAM_QOS, overridable
-from crane_twin.nodes.rtsched import REAL_TIME_PRIORITY, check_cpu_affinity, helper_priority, pin_threads, raise_threads, set_fifo
+from crane_twin.nodes.rtsched import (
+    BUSY_CPU_SHARE,
+    IDLE_CPU_SHARE,
+    REAL_TIME_PRIORITY,
+    allowed_cpus,
+    busy_cpu,
+    check_cpu_affinity,
+    cpu_busy_shares,
+    cpu_times,
+    helper_priority,
+    pin_threads,
+    raise_threads,
+    set_fifo,
+)
 from crane_twin.nodes.runtime import reject_undeclared_parameters
 from crane_twin.nodes.visuals import TwinVisuals
 from crane_twin.robot.frames import LOAD_TOPICS
@@ -114,6 +127,9 @@ REAL_TIME_GATE_POLL_NS = 50_000_000
 #: Longest sleep of the pacing thread before it looks at its stop flag [s]: a block is due
 #: within 2 ms, so this only bounds a stop during a long wait (the start).
 PACING_SLEEP_MAX_S = 0.05
+#: Real time, ``share_busy_cpu``: how long the CPUs' load is sampled at the start [s of wall time]
+#: (a busy loop shows as 100 % within a few scheduler ticks; the start waits this long).
+BUSY_CPU_SAMPLE_S = 0.2
 #: Python's GIL switch interval in real time [s] (default 0.005).
 GIL_SWITCH_INTERVAL_S = 0.0005
 
@@ -185,7 +201,12 @@ class SimulatorNode(Node):
         self.cpu_affinity = list(ps.declare(
             "cpu_affinity", [-1], "real time: the CPUs the simulator's process runs on, every thread of it "
             "(beside a busy core, the busy one: the twin's SCHED_FIFO threads preempt it there and a "
-            "controller keeps the other core); [-1]: any", check=check_cpu_affinity))
+            "controller keeps the other core); [-1]: any (see share_busy_cpu)", check=check_cpu_affinity))
+        self.share_busy_cpu = ps.declare(
+            "share_busy_cpu", True, "real time, with cpu_affinity [-1]: when at the start one CPU is taken by "
+            f"a CPU-bound process (>= {BUSY_CPU_SHARE:.0%} busy over {BUSY_CPU_SAMPLE_S:g} s while another is "
+            f"<= {IDLE_CPU_SHARE:.0%}), the simulator's process runs on that CPU: its SCHED_FIFO threads then "
+            "preempt that work, not a controller's, which keeps the other CPUs; false: any CPU")
         markers_rate_hz = ps.declare("markers_rate_hz", 30.0, "/crane/markers rate [Hz of simulation "
                                      "time]; 0: no markers", float_range=(0.0, 1000.0))
         marker_scale = ps.declare("marker_scale", 0.2, "acceleration arrows of /crane/markers [m per m/s²]",
@@ -428,12 +449,35 @@ class SimulatorNode(Node):
             f"threads (executor, Fast DDS) at {helpers}" + (f"; refused: {', '.join(refused)}" if refused else ""))
 
     def _pin_cpus(self):
-        """Every thread of the process onto ``cpu_affinity``, if given (real time)."""
-        if self.cpu_affinity == [-1]:
-            return
-        refused = pin_threads(self.cpu_affinity)
-        self.get_logger().info(f"the process's threads on CPU {', '.join(map(str, self.cpu_affinity))}"
+        """Every thread of the process onto ``cpu_affinity`` if given, else (``share_busy_cpu``) onto
+        the CPU a CPU-bound process takes, if one does (real time)."""
+        cpus, why = self.cpu_affinity, "cpu_affinity"
+        if cpus == [-1]:
+            cpu = self._busy_cpu() if self.share_busy_cpu else None
+            if cpu is None:
+                return
+            cpus, why = [cpu], "share_busy_cpu"
+        refused = pin_threads(cpus)
+        self.get_logger().info(f"the process's threads on CPU {', '.join(map(str, cpus))} ({why})"
                                + (f"; refused: {', '.join(refused)}" if refused else ""))
+
+    def _busy_cpu(self):
+        """The CPU a CPU-bound process takes (``rtsched.busy_cpu``, over ``BUSY_CPU_SAMPLE_S``), or None."""
+        before = cpu_times()
+        if before is None or self._stop.wait(BUSY_CPU_SAMPLE_S):
+            return None
+        after = cpu_times()
+        shares = cpu_busy_shares(before, after) if after is not None else {}
+        cpu = busy_cpu(shares, allowed_cpus())
+        load = ", ".join(f"CPU {c} {share:.0%}" for c, share in sorted(shares.items()))
+        if cpu is None:
+            self.get_logger().info(f"busy at the start: {load}; no CPU taken by a CPU-bound process, the "
+                                   "process's threads on any CPU")
+        else:
+            self.get_logger().info(f"busy at the start: {load}; CPU {cpu} is taken by a CPU-bound process, "
+                                   "the pacing thread preempts that work there and leaves a controller the "
+                                   "other CPUs (share_busy_cpu: false, or cpu_affinity, to choose otherwise)")
+        return cpu
 
     def shutdown(self):
         """Stop the stepping thread before the node's entities go (SIGINT, an error, the end)."""
@@ -494,6 +538,8 @@ class SimulatorNode(Node):
 
     def _publish_clock(self, end_ns):
         """``/clock`` up to ``end_ns`` [ns] at ``clock_rate_hz``."""
+        if end_ns < self._next_clock_ns:  # at 100 Hz, four 2 ms blocks in five have no tick
+            return
         ticks = np.arange(self._next_clock_ns, end_ns + 1, self._clock_period_ns, dtype=np.int64)
         self._next_clock_ns += ticks.size * self._clock_period_ns
         self.published["clock"] += publish_encoded(self._clock_pub, self._clock_template, ticks)
