@@ -19,7 +19,7 @@ alternating, with the ratios):
   first integrated block (from the command's start to the simulator's
   "integrating" log line);
 - ``--real-time`` runs, idle and beside a busy core (a ``while True: pass``
-  child, pinned to the last CPU unless ``--busy-unpinned``), each with a
+  child, pinned to the last CPU, or ``--busy-cpu N``, unless ``--busy-unpinned``), each with a
   foreign rclpy controller (an ordinary node, callbacks in ``rclpy.spin``,
   reliable depth 10) subscribing to ``/crane/seat/imu`` and
   ``/crane/joint_states``: the run's own lag report (|sim - wall| p50 / p99
@@ -144,10 +144,11 @@ def run_fast(tree, case, duration, out):
             "startup_s": None if first is None else first - t_start, "integration_s": stats["wall_s"]}
 
 
-def busy_process(pinned):
+def busy_process(cpu):
+    """``while True: pass`` in a child, on CPU ``cpu`` (False: unpinned)."""
     def pin():
-        if pinned:
-            os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
+        if cpu is not False:
+            os.sched_setaffinity(0, {cpu})
     return subprocess.Popen([sys.executable, "-c", "while True: pass"], preexec_fn=pin)
 
 
@@ -166,8 +167,8 @@ def share_per_second(arrivals, rate_hz, t0, t1):
 
 
 def run_real_time(tree, case, duration, out, domain, busy=None, params=()):
-    """One --real-time run with the foreign controller (and a busy core if ``busy`` is not None);
-    ``params``: parameter files for the run (``--params``)."""
+    """One --real-time run with the foreign controller, and a busy loop if ``busy`` is not None
+    (on CPU ``busy``; False: unpinned); ``params``: parameter files for the run (``--params``)."""
     ctl_out = out.with_suffix(".controller.json")
     env = env_for(tree, domain)
     controller = subprocess.Popen([sys.executable, "-c", CONTROLLER, str(ctl_out)], env=env, cwd=tree,
@@ -235,6 +236,7 @@ def main():
                         help="rounds of the --real-time runs (idle, busy core), trees alternating")
     parser.add_argument("--baseline", type=Path, help="another checkout of crane_twin to measure beside this one")
     parser.add_argument("--busy-unpinned", action="store_true", help="do not pin the busy loop to one CPU")
+    parser.add_argument("--busy-cpu", type=int, default=None, help="the CPU the busy loop is pinned to (default the last)")
     parser.add_argument("--real-time-params", type=Path, action="append", default=[],
                         help="a ROS parameter file for this tree's --real-time runs (not the baseline's), e.g. "
                              "simulator cpu_affinity; may be repeated")
@@ -247,6 +249,7 @@ def main():
     if args.baseline:
         trees["baseline"] = args.baseline.resolve()
     domain = args.domain_id if args.domain_id is not None else 20 + os.getpid() % 80
+    busy_cpu = args.busy_cpu if args.busy_cpu is not None else max(os.sched_getaffinity(0))
     started = datetime.now(UTC)
     load0 = os.getloadavg()
     cpu0 = cpu_times()
@@ -260,7 +263,7 @@ def main():
                 results[name]["run"].append(run_fast(tree, args.case, args.duration, tmp / f"{name}-run{r}"))
         if args.real_time_duration > 0:
             for k in range(args.real_time_repeat):
-                for label, busy in (("idle", None), ("busy core", not args.busy_unpinned)):
+                for label, busy in (("idle", None), ("busy core", False if args.busy_unpinned else busy_cpu)):
                     if args.real_time_repeat > 1:
                         label = f"{label} {k + 1}"
                     for name, tree in trees.items():
@@ -309,9 +312,10 @@ def print_cpu_table(results, cols, d):
 
 
 def print_real_time(results, cols, args):
+    where = ("unpinned" if args.busy_unpinned else "pinned to the last CPU" if args.busy_cpu is None
+             else f"pinned to CPU {args.busy_cpu}")
     print(f"\n--real-time, {args.real_time_duration:g} s, with a foreign controller (reliable depth 10) on "
-          f"/crane/seat/imu and /crane/joint_states; busy core: `while True: pass`"
-          f"{' unpinned' if args.busy_unpinned else ' pinned to the last CPU'}")
+          f"/crane/seat/imu and /crane/joint_states; busy core: `while True: pass` {where}")
     for p in args.real_time_params:
         print(f"this tree's runs with --params {p}: " + " ".join(p.read_text().split()))
     print(f"{'':22s} {'p50 ms':>7s} {'p99 ms':>7s} {'max ms':>7s} {'>5ms':>5s} {'CPU-s/s':>8s}"
