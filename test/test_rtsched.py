@@ -85,7 +85,7 @@ def test_every_thread_of_the_process_is_pinned():
 
 _STAT_TEXT = """cpu  300 0 100 600 0 0 0 0 0 0
 cpu0 250 0 50 100 0 0 0 0 0 0
-cpu1 50 0 50 500 0 0 0 0 0 0
+cpu1 50 0 50 500 0 0 0 900 0 0
 intr 12345
 ctxt 678
 """
@@ -95,7 +95,7 @@ def test_cpu_times_reads_busy_and_total_ticks_per_cpu(tmp_path):
     from crane_twin.nodes.rtsched import cpu_times
     stat = tmp_path / "stat"
     stat.write_text(_STAT_TEXT)
-    assert cpu_times(stat) == {0: (300, 400), 1: (100, 600)}
+    assert cpu_times(stat) == {0: (300, 400), 1: (100, 600)}  # CPU 1's 900 ticks of steal in neither
     assert cpu_times(tmp_path / "absent") is None
     stat.write_text("cpu0 1 2\n")  # a truncated line: no figures rather than wrong ones
     assert cpu_times(stat) is None

@@ -138,7 +138,8 @@ def cpu_times(stat_path=_STAT) -> dict[int, tuple[int, int]] | None:
     """``{cpu: (busy, total)}`` clock ticks since boot, from ``/proc/stat`` (Linux; None elsewhere).
 
     Busy is user + nice + system + irq + softirq (guest time is inside user);
-    total adds idle, iowait and steal (the time the hypervisor gave others).
+    total adds idle and iowait. Steal (the time a virtual machine's host gave
+    others) is in neither: the shares are of the time the CPU ran.
     """
     try:
         lines = Path(stat_path).read_text().splitlines()
@@ -150,11 +151,11 @@ def cpu_times(stat_path=_STAT) -> dict[int, tuple[int, int]] | None:
         if not (name.startswith("cpu") and name[3:].isdigit()):
             continue
         try:
-            user, nice, system, idle, iowait, irq, softirq, steal = (int(v) for v in rest.split()[:8])
-        except ValueError:  # fewer fields (a kernel before 2.6.11): no such machine runs rclpy
+            user, nice, system, idle, iowait, irq, softirq = (int(v) for v in rest.split()[:7])
+        except ValueError:  # fewer fields (a kernel before 2.6): no such machine runs rclpy
             return None
         busy = user + nice + system + irq + softirq
-        times[int(name[3:])] = (busy, busy + idle + iowait + steal)
+        times[int(name[3:])] = (busy, busy + idle + iowait)
     return times or None
 
 
