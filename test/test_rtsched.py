@@ -118,6 +118,7 @@ def test_busy_shares_are_the_busy_ticks_over_all_ticks_between_two_readings():
     ({0: 0.05, 1: 1.0}, [0], None),           # the busy CPU is not this process's
     ({0: 1.0}, [0], None),                    # one CPU: nothing to choose
     ({0: 1.0, 1: 1.0, 2: 0.0}, [0, 1, 2], 0),  # a tie: the lower CPU
+    ({0: 1.0, 1: 0.0, 2: 0.0}, [1, 2, 3], None),  # lxcfs numbers a cpuset's CPUs from 0: no guess
 ])
 def test_a_cpu_is_chosen_only_when_one_is_taken_and_another_is_free(shares, allowed, chosen):
     from crane_twin.nodes.rtsched import busy_cpu
@@ -131,9 +132,9 @@ def test_a_busy_loop_pinned_to_a_cpu_is_found_there():
 
     from crane_twin.nodes.rtsched import busy_cpu, cpu_busy_shares, cpu_times
     cpu = max(os.sched_getaffinity(0))
-    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"],
-                           preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
+        os.sched_setaffinity(hog.pid, {cpu})  # not preexec_fn: pytest's workers have threads
         time.sleep(0.3)  # the interpreter's start-up done
         before = cpu_times()
         time.sleep(0.3)

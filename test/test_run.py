@@ -308,6 +308,7 @@ def test_real_time_without_the_right_to_sched_fifo_warns_and_paces_anyway(tmp_pa
     log = result.stdout + result.stderr
     assert "real_time_priority 50 refused" in log and "CAP_SYS_NICE" in log
     assert "SCHED_FIFO priority 50" not in log
+    assert "busy at the start" not in log  # share_busy_cpu only with SCHED_FIFO
     lag = json.loads(lag_file.read_text())["lag"]
     assert lag["blocks"] == 149 and lag["ahead"]["max_ms"] <= lag["block_ms"]
 
@@ -325,9 +326,9 @@ def test_cpu_affinity_puts_every_thread_of_the_simulator_on_the_cpus_given():
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="a CPU to choose needs two")
 def test_beside_a_busy_loop_the_simulator_runs_on_its_cpu_unless_told_otherwise():
     cpu = sorted(os.sched_getaffinity(0))[-1]
-    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"],
-                           preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
+        os.sched_setaffinity(hog.pid, {cpu})  # not preexec_fn: unsafe in a process with threads
         chosen = _simulator_alone("real_time:=true")
         left = _simulator_alone("real_time:=true", "share_busy_cpu:=false")
     finally:

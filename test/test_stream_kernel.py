@@ -58,17 +58,37 @@ def test_compiled_streams_equal_the_numpy_glue_bit_for_bit(params, accel, joint,
         want = ref.advance(pos, vel)
         for name, g, w in zip(("accel", "quat", "joint", "effort", "loads"), got, want):
             np.testing.assert_array_equal(g, w, err_msg=f"{name} after {sim.time_ns} ns")
+            # bit for bit, signed zeros included (assert_array_equal takes -0.0 for 0.0)
+            assert np.ascontiguousarray(g).tobytes() == np.ascontiguousarray(w).tobytes(), name
     assert sim.time_ns == ref.sim.time_ns
 
 
 def test_twin_stream_keeps_each_block_its_own_arrays(params):
     s = TwinStream(params, CASE)
-    a = s.advance(20)
-    kept = a.acceleration["seat"].copy(), a.q.copy()
-    for _ in range(6):
-        s.advance(20)
-    np.testing.assert_array_equal(a.acceleration["seat"], kept[0])
-    np.testing.assert_array_equal(a.q, kept[1])
+    a = s.advance(250)  # samples of every stream (joint states every 100 steps, loads every 50)
+    fields = ("accel_time_ns", "joint_time_ns", "q", "qd", "effort", "loads_time_ns", "force", "moment")
+    assert all(len(getattr(a, name)) for name in fields)
+    kept = {name: getattr(a, name).copy() for name in fields}
+    kept.update({(name, loc): getattr(a, name)[loc].copy() for name in ("acceleration", "angular_velocity",
+                                                                        "orientation") for loc in s.locations})
+    for _ in range(3):
+        s.advance(250)
+    for key, value in kept.items():
+        now = getattr(a, key) if isinstance(key, str) else getattr(a, key[0])[key[1]]
+        np.testing.assert_array_equal(now, value, err_msg=str(key))
+
+
+def test_a_diverging_block_raises_and_leaves_the_streams_where_they_were(params):
+    from crane_twin.errors import SimulationDiverged
+    s = TwinStream(params, CASE)
+    s.advance(20)
+    hold = s.sim.hold_positions()
+    s.replace(s.time_ns, np.array([s.time_ns, s.time_ns + 1_000_000]), np.stack([hold, hold + 1e4]))
+    with pytest.raises(SimulationDiverged, match="non-finite or runaway state"):
+        for _ in range(50):
+            before = s.time_ns, s.steps
+            s.advance(20)
+    assert (s.time_ns, s.steps) == before  # the failed block counted nowhere
 
 
 def test_a_factor_and_its_design_must_agree():

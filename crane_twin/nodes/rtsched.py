@@ -174,7 +174,9 @@ def busy_cpu(shares, allowed) -> int | None:
 
     Only when it is at least :data:`BUSY_CPU_SHARE` busy and another of
     ``allowed`` at most :data:`IDLE_CPU_SHARE`: with every CPU busy (or none)
-    placement gains nothing, and the choice is left to the scheduler.
+    placement gains nothing, and the choice is left to the scheduler. None
+    too when a CPU of ``allowed`` has no share (a container whose
+    ``/proc/stat`` numbers its CPUs otherwise).
 
     Parameters
     ----------
@@ -183,7 +185,12 @@ def busy_cpu(shares, allowed) -> int | None:
     allowed : collection of int
         The CPUs the process may run on.
     """
-    candidates = {cpu: share for cpu, share in shares.items() if cpu in set(allowed)}
+    allowed = set(allowed)
+    # /proc/stat numbers the CPUs as the affinity calls do, except in a container whose lxcfs
+    # renumbers them within its cpuset: CPUs allowed but not listed say so, and nothing is chosen.
+    if not allowed <= set(shares):
+        return None
+    candidates = {cpu: share for cpu, share in shares.items() if cpu in allowed}
     if len(candidates) < 2:
         return None
     busiest = max(candidates, key=lambda cpu: (candidates[cpu], -cpu))

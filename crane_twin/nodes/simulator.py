@@ -203,10 +203,11 @@ class SimulatorNode(Node):
             "(beside a busy core, the busy one: the twin's SCHED_FIFO threads preempt it there and a "
             "controller keeps the other core); [-1]: any (see share_busy_cpu)", check=check_cpu_affinity))
         self.share_busy_cpu = ps.declare(
-            "share_busy_cpu", True, "real time, with cpu_affinity [-1]: when at the start one CPU is taken by "
-            f"a CPU-bound process (>= {BUSY_CPU_SHARE:.0%} busy over {BUSY_CPU_SAMPLE_S:g} s while another is "
-            f"<= {IDLE_CPU_SHARE:.0%}), the simulator's process runs on that CPU: its SCHED_FIFO threads then "
-            "preempt that work, not a controller's, which keeps the other CPUs; false: any CPU")
+            "share_busy_cpu", True, "real time, with cpu_affinity [-1] and the pacing thread at SCHED_FIFO: when "
+            f"at the start one CPU is taken by a CPU-bound process (>= {BUSY_CPU_SHARE:.0%} busy in both halves of "
+            f"{BUSY_CPU_SAMPLE_S:g} s while another is <= {IDLE_CPU_SHARE:.0%}), the simulator's process runs on "
+            "that CPU: its SCHED_FIFO threads then preempt that work, not a controller's, which keeps the other "
+            "CPUs; false: any CPU")
         markers_rate_hz = ps.declare("markers_rate_hz", 30.0, "/crane/markers rate [Hz of simulation "
                                      "time]; 0: no markers", float_range=(0.0, 1000.0))
         marker_scale = ps.declare("marker_scale", 0.2, "acceleration arrows of /crane/markers [m per m/s²]",
@@ -392,8 +393,7 @@ class SimulatorNode(Node):
         """
         poll_every_ns = 0
         if self.real_time:
-            self._raise_priority()
-            self._pin_cpus()
+            self._pin_cpus(fifo=self._raise_priority())
             poll_every_ns = REAL_TIME_GATE_POLL_NS
             # Wall = simulation time from now on: the thread's start and its
             # priorities (a few ms) would otherwise make the first blocks late.
@@ -429,31 +429,34 @@ class SimulatorNode(Node):
                 break
             self._stop.wait(RETRY_S)
 
-    def _raise_priority(self):
+    def _raise_priority(self) -> bool:
         """SCHED_FIFO for the calling (pacing) thread, if asked for and permitted, and just below
         it for every other thread of the process: the GIL and Fast DDS's locks it waits on are
-        held by those (:mod:`crane_twin.nodes.rtsched`)."""
+        held by those (:mod:`crane_twin.nodes.rtsched`). Whether the pacing thread got it."""
         if self.real_time_priority <= 0:
-            return
+            return False
         try:
             set_fifo(0, self.real_time_priority)
         except (AttributeError, OSError) as error:
             self.get_logger().warning(f"real_time_priority {self.real_time_priority} refused ({error}); "
                                       "pacing with normal scheduling (grant CAP_SYS_NICE or an rtprio "
                                       "limit, see docs/ros.md)")
-            return
+            return False
         helpers = helper_priority(self.real_time_priority)
         raised, refused = raise_threads(helpers, skip={threading.get_native_id()})
         self.get_logger().info(
             f"pacing thread at SCHED_FIFO priority {self.real_time_priority}; the process's {len(raised)} other "
             f"threads (executor, Fast DDS) at {helpers}" + (f"; refused: {', '.join(refused)}" if refused else ""))
+        return True
 
-    def _pin_cpus(self):
-        """Every thread of the process onto ``cpu_affinity`` if given, else (``share_busy_cpu``) onto
-        the CPU a CPU-bound process takes, if one does (real time)."""
+    def _pin_cpus(self, fifo: bool):
+        """Every thread of the process onto ``cpu_affinity`` if given, else (``share_busy_cpu``,
+        with the pacing thread at SCHED_FIFO: ``fifo``) onto the CPU a CPU-bound process takes,
+        if one does (real time)."""
         cpus, why = self.cpu_affinity, "cpu_affinity"
         if cpus == [-1]:
-            cpu = self._busy_cpu() if self.share_busy_cpu else None
+            # At normal priority the pacing thread would only share that CPU with the busy process.
+            cpu = self._busy_cpu() if self.share_busy_cpu and fifo else None
             if cpu is None:
                 return
             cpus, why = [cpu], "share_busy_cpu"
@@ -462,14 +465,22 @@ class SimulatorNode(Node):
                                + (f"; refused: {', '.join(refused)}" if refused else ""))
 
     def _busy_cpu(self):
-        """The CPU a CPU-bound process takes (``rtsched.busy_cpu``, over ``BUSY_CPU_SAMPLE_S``), or None."""
-        before = cpu_times()
-        if before is None or self._stop.wait(BUSY_CPU_SAMPLE_S):
+        """The CPU a CPU-bound process takes (``rtsched.busy_cpu``) in both halves of
+        ``BUSY_CPU_SAMPLE_S``, or None. Two halves: a consumer or a controller taking the first
+        block's messages is busy for a moment, a CPU-bound process all along."""
+        allowed = allowed_cpus()
+        readings = [cpu_times()]
+        for _ in range(2):
+            if readings[-1] is None or self._stop.wait(BUSY_CPU_SAMPLE_S / 2):
+                return None
+            readings.append(cpu_times())
+        if readings[-1] is None:
             return None
-        after = cpu_times()
-        shares = cpu_busy_shares(before, after) if after is not None else {}
-        cpu = busy_cpu(shares, allowed_cpus())
-        load = ", ".join(f"CPU {c} {share:.0%}" for c, share in sorted(shares.items()))
+        halves = [cpu_busy_shares(a, b) for a, b in zip(readings, readings[1:])]
+        chosen = {busy_cpu(shares, allowed) for shares in halves}
+        cpu = chosen.pop() if len(chosen) == 1 else None
+        whole = cpu_busy_shares(readings[0], readings[-1])
+        load = ", ".join(f"CPU {c} {whole[c]:.0%}" for c in allowed if c in whole) or "no reading"
         if cpu is None:
             self.get_logger().info(f"busy at the start: {load}; no CPU taken by a CPU-bound process, the "
                                    "process's threads on any CPU")
