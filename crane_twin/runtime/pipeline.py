@@ -15,7 +15,7 @@ The integration and the three decimators run in one call of the compiled
 core per block (``crane_twin/model/core/stream.hpp``): in real time the
 node's 2 ms blocks made the numpy glue around the kernel (concatenations,
 three decimator calls, views) cost about a fifth of the pacing thread's
-CPU, measured by ``benchmarks/bench_run.py``. Its filter is
+CPU, measured in the node (docs/ros.md, "Acknowledged every 3 s"). Its filter is
 :class:`crane_twin.model.decimation.Decimator`'s, bit for bit.
 """
 from __future__ import annotations
@@ -107,15 +107,16 @@ class TwinStream:
         self._streams = kernels.StreamBlocks(*antialias_design(self.accel_decimation), self.accel_decimation,
                                              *antialias_design(self.joint_decimation), self.joint_decimation,
                                              *antialias_design(self.loads_decimation), self.loads_decimation)
-        self.steps = 0
-        self._n_acc = 0
-        self._n_joint = 0
-        self._n_loads = 0
 
     @property
     def time_ns(self) -> int:
         """Simulation time [ns] (end of the last completed step)."""
         return self.sim.time_ns
+
+    @property
+    def steps(self) -> int:
+        """RK4 steps integrated so far."""
+        return self.sim.time_ns // DT_NS
 
     coordinate_names = COORDINATE_NAMES
     drive_names = DRIVE_NAMES
@@ -136,23 +137,26 @@ class TwinStream:
         """
         n = int(n)
         sim = self.sim
+        done = self.steps
         t = sim.time_ns + (DT_NS // 2) * np.arange(2 * n + 1, dtype=np.int64)
         pos, vel = self.interpolator.sample(t)
         acc, quat, joint, effort, loads = sim._advance_streams(pos, vel, self._streams)
-        self.steps += n
-        m, k, n_loads = acc.shape[0], joint.shape[0], loads.shape[0]
-        acc_t = DT_NS * self.accel_decimation * np.arange(self._n_acc + 1, self._n_acc + m + 1, dtype=np.int64)
-        joint_t = DT_NS * self.joint_decimation * np.arange(self._n_joint + 1, self._n_joint + k + 1, dtype=np.int64)
-        loads_t = DT_NS * self.loads_decimation * np.arange(self._n_loads + 1, self._n_loads + n_loads + 1,
-                                                            dtype=np.int64)
-        self._n_acc += m
-        self._n_joint += k
-        self._n_loads += n_loads
         return StreamBlock(
-            end_ns=sim.time_ns, accel_time_ns=acc_t,
+            end_ns=sim.time_ns, accel_time_ns=_sample_times(done, len(acc), self.accel_decimation),
             acceleration={loc: acc[:, 3 * i:3 * i + 3] for i, loc in enumerate(LOCATIONS)},
             angular_velocity={loc: acc[:, 12 + 3 * i:15 + 3 * i] for i, loc in enumerate(LOCATIONS)},
             orientation={loc: quat[:, i] for i, loc in enumerate(LOCATIONS)},
-            joint_time_ns=joint_t, q=joint[:, :19], qd=joint[:, 19:], effort=effort,
-            loads_time_ns=loads_t, force=loads[:, :21].reshape(-1, 7, 3), moment=loads[:, 21:].reshape(-1, 7, 3),
+            joint_time_ns=_sample_times(done, len(joint), self.joint_decimation), q=joint[:, :19], qd=joint[:, 19:],
+            effort=effort, loads_time_ns=_sample_times(done, len(loads), self.loads_decimation),
+            force=loads[:, :21].reshape(-1, 7, 3), moment=loads[:, 21:].reshape(-1, 7, 3),
         )
+
+
+def _sample_times(done_steps: int, count: int, decimation: int) -> np.ndarray:
+    """Times [ns] of the ``count`` decimated samples that follow ``done_steps`` steps.
+
+    Sample k (from 1) of a stream decimated by ``decimation`` is the step
+    k * decimation, so ``done_steps // decimation`` of them came before.
+    """
+    first = done_steps // decimation + 1
+    return DT_NS * decimation * np.arange(first, first + count, dtype=np.int64)
